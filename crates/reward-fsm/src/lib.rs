@@ -1,0 +1,1 @@
+//! reward-fsm: crate under construction.

@@ -1,0 +1,1 @@
+//! robobo-sim: crate under construction.

@@ -1,0 +1,1 @@
+//! The root integration tests: one binary (faster links on two cores), one module per concern.
