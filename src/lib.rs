@@ -4,3 +4,4 @@
 //! modules and reports errors.
 
 pub mod bench;
+pub mod report;

@@ -1,0 +1,164 @@
+//! Atomic file writes: a reader (or `--resume` after a crash) sees either the old file or the whole new
+//! one, never a torn half.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use super::error::ReportError;
+
+/// Distinguishes the temporary files of concurrent writers within one process.
+static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// Writes `contents` to `path` atomically: into a temporary file in the same directory, flushed to disk
+/// (`fsync`), then renamed over `path`, and the directory synced so that the rename survives a power
+/// cut. The parent directory must exist. A failed write removes its temporary file and leaves any
+/// previous `path` untouched.
+///
+/// ```
+/// # let dir = std::env::temp_dir().join(format!("robobo-atomic-doc-{}", std::process::id()));
+/// # std::fs::create_dir_all(&dir).unwrap();
+/// let path = dir.join("summary.csv");
+/// robobo_lab::report::write_atomic(&path, b"task,reward\n")?;
+/// assert_eq!(std::fs::read(&path)?, b"task,reward\n");
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// # Errors
+/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ReportError> {
+    let temp = temp_path(path)?;
+    let result = write_and_rename(&temp, path, contents);
+    if result.is_err() {
+        // Best effort: the temporary file may not exist, and the original error is the one to report.
+        let _ = fs::remove_file(&temp);
+    }
+    result
+}
+
+/// `dir/.name.tmp-<pid>-<n>`: hidden, unique per process and call, on the same file system as `path`.
+fn temp_path(path: &Path) -> Result<PathBuf, ReportError> {
+    let Some(name) = path.file_name() else {
+        return Err(ReportError::io(
+            path,
+            "atomic write (the path has no file name)",
+            std::io::Error::from(std::io::ErrorKind::InvalidInput),
+        ));
+    };
+    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+    let mut temp_name = std::ffi::OsString::from(".");
+    temp_name.push(name);
+    temp_name.push(format!(".tmp-{}-{n}", std::process::id()));
+    Ok(path.with_file_name(temp_name))
+}
+
+fn write_and_rename(temp: &Path, path: &Path, contents: &[u8]) -> Result<(), ReportError> {
+    let mut file = OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(temp)
+        .map_err(|e| ReportError::io(temp, "create the temporary file", e))?;
+    file.write_all(contents).map_err(|e| ReportError::io(temp, "write the temporary file", e))?;
+    file.sync_all().map_err(|e| ReportError::io(temp, "sync the temporary file to disk", e))?;
+    drop(file);
+    fs::rename(temp, path).map_err(|e| ReportError::io(path, "rename the temporary file into place", e))?;
+    sync_parent_dir(path)
+}
+
+/// Makes the rename itself durable. Only Unix can open and sync a directory.
+#[cfg(unix)]
+fn sync_parent_dir(path: &Path) -> Result<(), ReportError> {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    File::open(parent)
+        .and_then(|dir| dir.sync_all())
+        .map_err(|e| ReportError::io(parent, "sync the directory after the rename", e))
+}
+
+#[cfg(not(unix))]
+fn sync_parent_dir(_path: &Path) -> Result<(), ReportError> {
+    Ok(())
+}
+
+/// Creates `dir` and its parents if missing.
+pub(crate) fn create_dir(dir: &Path) -> Result<(), ReportError> {
+    fs::create_dir_all(dir).map_err(|e| ReportError::io(dir, "create the directory", e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::ReportErrorKind;
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("robobo-atomic-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn entries(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> =
+            fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn replaces_the_file_and_leaves_no_temporary_behind() {
+        let dir = scratch("replace");
+        let path = dir.join("a.csv");
+        write_atomic(&path, b"old").unwrap();
+        write_atomic(&path, b"new contents").unwrap();
+        assert_eq!(fs::read(&path).unwrap(), b"new contents");
+        assert_eq!(entries(&dir), vec!["a.csv".to_string()]);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_missing_directory_is_an_io_error_naming_the_temporary_file() {
+        let dir = scratch("missing");
+        let path = dir.join("no_such_dir").join("a.csv");
+        let err = write_atomic(&path, b"x").unwrap_err();
+        let ReportErrorKind::Io { path: at, operation, .. } = err.kind() else { panic!("{err}") };
+        assert_eq!(*operation, "create the temporary file");
+        assert!(at.starts_with(dir.join("no_such_dir")), "{}", at.display());
+        assert!(err.to_string().contains("no_such_dir/.a.csv.tmp-"), "{err}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_failed_rename_keeps_the_old_target_and_removes_the_temporary() {
+        let dir = scratch("rename");
+        // Renaming a file over a non-empty directory fails on every platform.
+        let target = dir.join("target");
+        fs::create_dir(&target).unwrap();
+        fs::write(target.join("keep"), b"k").unwrap();
+        let err = write_atomic(&target, b"x").unwrap_err();
+        assert!(matches!(err.kind(), ReportErrorKind::Io { operation: "rename the temporary file into place", .. }));
+        assert_eq!(entries(&dir), vec!["target".to_string()]);
+        assert_eq!(fs::read(target.join("keep")).unwrap(), b"k");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn concurrent_writers_of_one_file_never_collide() {
+        let dir = scratch("concurrent");
+        let path = dir.join("shared.txt");
+        std::thread::scope(|s| {
+            for i in 0..8u8 {
+                let path = &path;
+                s.spawn(move || write_atomic(path, &[i; 1000]).unwrap());
+            }
+        });
+        let contents = fs::read(&path).unwrap();
+        assert_eq!(contents.len(), 1000);
+        assert!(contents.iter().all(|&b| b == contents[0]), "a torn write");
+        assert_eq!(entries(&dir), vec!["shared.txt".to_string()]);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}

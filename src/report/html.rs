@@ -1,0 +1,228 @@
+//! `report.html`: one static page with the summary tables, the plots and the GIFs, opened from disk.
+
+use std::fmt::Write as _;
+use std::path::{Component, Path, PathBuf};
+
+use super::atomic::{create_dir, write_atomic};
+use super::error::{ReportError, ReportErrorKind};
+use super::plot::{BAND_DESCRIPTION, LearningCurvePlots};
+use super::runs::metric_label;
+use super::summary::{BOOTSTRAP_RESAMPLES, Summary};
+
+/// Where the runner puts a cell's GIF, relative to the report directory: `gifs/<task>__<reward>.gif`.
+pub fn gif_path(task: &str, reward: &str) -> PathBuf {
+    Path::new("gifs").join(format!("{task}__{reward}.gif"))
+}
+
+/// Writes `dir/report.html` atomically: the title, per task its summary table, the winner's verdict,
+/// its learning-curve PNG and the GIFs of its cells that exist ([`gif_path`]), then the overview PNG.
+/// All links are relative and the page loads nothing from elsewhere (inline CSS, no scripts), so the
+/// directory can be copied anywhere and opened from disk.
+///
+/// # Errors
+/// [`ReportErrorKind::ImageNotInReport`] if a plot is missing or outside `dir`; [`ReportErrorKind::Io`].
+pub fn write_html(
+    dir: &Path,
+    title: &str,
+    summary: &Summary,
+    plots: &LearningCurvePlots,
+) -> Result<PathBuf, ReportError> {
+    create_dir(dir)?;
+    let page = render(dir, title, summary, plots)?;
+    let path = dir.join("report.html");
+    write_atomic(&path, page.as_bytes())?;
+    Ok(path)
+}
+
+fn render(dir: &Path, title: &str, summary: &Summary, plots: &LearningCurvePlots) -> Result<String, ReportError> {
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{t}</title>\n\
+         <style>\n{STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n",
+        t = escape(title)
+    );
+    let _ = writeln!(
+        out,
+        "<p>The final task metric of each cell (greedy evaluation after training) over seeds; higher is \
+         better. IQM: interquartile mean (Agarwal et al. 2021). 95% CI: percentile bootstrap interval of \
+         the mean over seeds ({BOOTSTRAP_RESAMPLES} resamples, bootstrap seed {}). The winner has the \
+         highest mean; the win is clear when no other interval overlaps its interval. Curves: {}. Files: \
+         <a href=\"summary.csv\">summary.csv</a>, <a href=\"summary.md\">summary.md</a>.</p>",
+        summary.bootstrap_seed,
+        escape(BAND_DESCRIPTION)
+    );
+    for winner in &summary.winners {
+        let task = winner.task.as_str();
+        let metric = summary.cells_of(task).next().map_or("", |c| c.metric_name.as_str());
+        let (label, unit) = metric_label(metric);
+        let unit = unit.map(|u| format!(", {u}")).unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "<section>\n<h2>{}: {} <code>({}{})</code></h2>",
+            escape(task),
+            escape(&label),
+            escape(metric),
+            escape(&unit)
+        );
+        out.push_str(
+            "<table>\n<tr><th>reward</th><th>seeds</th><th>mean</th><th>IQM</th><th>95% CI</th>\
+             <th>median</th><th>min</th><th>max</th></tr>\n",
+        );
+        for c in summary.cells_of(task) {
+            let is_winner = c.reward == winner.reward;
+            let _ = writeln!(
+                out,
+                "<tr{}><td>{}{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>[{:.3}, {:.3}]</td>\
+                 <td>{:.3}</td><td>{:.3}</td><td>{:.3}</td></tr>",
+                if is_winner { " class=\"winner\"" } else { "" },
+                escape(&c.reward),
+                if is_winner { " (winner)" } else { "" },
+                c.n_seeds(),
+                c.mean,
+                c.iqm,
+                c.ci.low,
+                c.ci.high,
+                c.median,
+                c.min,
+                c.max
+            );
+        }
+        let _ = writeln!(out, "</table>\n<p class=\"verdict\">{}</p>", escape(&winner.verdict()));
+        if let Some((_, png)) = plots.per_task.iter().find(|(t, _)| t == task) {
+            let href = relative_link(dir, png)?;
+            let _ = writeln!(
+                out,
+                "<figure><img src=\"{href}\" alt=\"learning curves of {t}\"><figcaption>Learning curves \
+                 on {t}.</figcaption></figure>",
+                t = escape(task)
+            );
+        }
+        let gifs: Vec<(String, String)> = summary
+            .cells_of(task)
+            .map(|c| (c.reward.clone(), gif_path(task, &c.reward)))
+            .filter(|(_, gif)| dir.join(gif).is_file())
+            .map(|(reward, gif)| (reward, url_path(&gif)))
+            .collect();
+        if !gifs.is_empty() {
+            out.push_str("<div class=\"gifs\">\n");
+            for (reward, href) in gifs {
+                let _ = writeln!(
+                    out,
+                    "<figure><img src=\"{href}\" alt=\"final greedy policy of {r} on {t}\"><figcaption>{r}: \
+                     final greedy policy</figcaption></figure>",
+                    r = escape(&reward),
+                    t = escape(task)
+                );
+            }
+            out.push_str("</div>\n");
+        }
+        out.push_str("</section>\n");
+    }
+    let href = relative_link(dir, &plots.overview)?;
+    let _ = writeln!(
+        out,
+        "<section>\n<h2>Overview</h2>\n<figure><img src=\"{href}\" alt=\"learning curves of every cell\">\
+         <figcaption>Rows are tasks, columns reward functions.</figcaption></figure>\n</section>\n\
+         </body>\n</html>"
+    );
+    Ok(out)
+}
+
+const STYLE: &str = "body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; }
+th, td { border: 1px solid #ccc; padding: 0.3em 0.7em; text-align: right; }
+th:first-child, td:first-child { text-align: left; }
+tr.winner { background: #e8f4e8; font-weight: bold; }
+.verdict { font-style: italic; }
+img { max-width: 100%; border: 1px solid #ddd; }
+.gifs { display: flex; flex-wrap: wrap; gap: 1em; }
+.gifs img { max-width: 320px; }
+figcaption { color: #555; font-size: 0.9em; }
+";
+
+/// `path` relative to `dir` as a URL path, after checking that the file exists inside `dir`.
+fn relative_link(dir: &Path, path: &Path) -> Result<String, ReportError> {
+    let not_in_report = |reason| {
+        ReportError::from(ReportErrorKind::ImageNotInReport {
+            path: path.to_path_buf(),
+            dir: dir.to_path_buf(),
+            reason,
+        })
+    };
+    let relative = path.strip_prefix(dir).map_err(|_| not_in_report("the file lies outside the report directory"))?;
+    if relative.components().any(|c| !matches!(c, Component::Normal(_))) {
+        return Err(not_in_report("the file lies outside the report directory"));
+    }
+    if !path.is_file() {
+        return Err(not_in_report("the file does not exist"));
+    }
+    Ok(url_path(relative))
+}
+
+/// A relative path as a URL path: `/` separators, and every byte outside the unreserved set
+/// percent-encoded.
+fn url_path(relative: &Path) -> String {
+    let mut out = String::new();
+    for (i, part) in relative.components().enumerate() {
+        if i > 0 {
+            out.push('/');
+        }
+        for byte in part.as_os_str().to_string_lossy().bytes() {
+            if byte.is_ascii_alphanumeric() || matches!(byte, b'-' | b'_' | b'.' | b'~') {
+                out.push(char::from(byte));
+            } else {
+                let _ = write!(out, "%{byte:02X}");
+            }
+        }
+    }
+    out
+}
+
+/// Escapes text for HTML content and attribute values.
+fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_and_paths_are_escaped() {
+        assert_eq!(escape("a<b & \"c\" 'd'>"), "a&lt;b &amp; &quot;c&quot; &#39;d&#39;&gt;");
+        assert_eq!(url_path(Path::new("plots/learning curve#1.png")), "plots/learning%20curve%231.png");
+        assert_eq!(url_path(&gif_path("avoid", "ground_truth")), "gifs/avoid__ground_truth.gif");
+    }
+
+    #[test]
+    fn links_must_point_to_existing_files_inside_the_report() {
+        let dir = std::env::temp_dir().join(format!("robobo-html-links-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("plots")).unwrap();
+        std::fs::write(dir.join("plots").join("a.png"), b"x").unwrap();
+        assert_eq!(relative_link(&dir, &dir.join("plots").join("a.png")).unwrap(), "plots/a.png");
+        let missing = relative_link(&dir, &dir.join("plots").join("b.png")).unwrap_err();
+        let expected = format!(
+            "{}: cannot be shown in the report in {}: the file does not exist",
+            dir.join("plots").join("b.png").display(),
+            dir.display()
+        );
+        assert_eq!(missing.to_string(), expected);
+        let outside = relative_link(&dir, Path::new("/etc/passwd")).unwrap_err();
+        assert!(outside.to_string().ends_with("the file lies outside the report directory"), "{outside}");
+        let sneaky = relative_link(&dir, &dir.join("..").join("x.png")).unwrap_err();
+        assert!(sneaky.to_string().ends_with("the file lies outside the report directory"), "{sneaky}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

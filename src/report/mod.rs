@@ -1,0 +1,105 @@
+//! Reports on finished grid runs: files a person can open.
+//!
+//! The input is plain data, one [`RunSeries`] per finished run (the task metric of each training
+//! episode and of the final greedy evaluation); nothing here knows the simulator, the reward machines
+//! or the agent. [`write_report`] writes everything into one directory:
+//!
+//! - `summary.csv` and `summary.md` ([`summarise`], [`write_summary`]): per cell (task x reward
+//!   function) the final metric's mean, interquartile mean and percentile bootstrap 95% interval over
+//!   seeds, and the winner of each task, with a verdict on whether the intervals overlap;
+//! - `plots/learning_curve_<task>.png` and `plots/overview.png` ([`plot_learning_curves`]), drawn with
+//!   an embedded font so they render on a machine without fonts;
+//! - `report.html` ([`write_html`]): the tables, the plots and each cell's GIF (`gifs/<task>__<reward>.gif`,
+//!   written by the runner) when it exists, with relative links only.
+//!
+//! Every file is written with [`write_atomic`], which the runner uses for its own outputs too.
+//!
+//! ```
+//! use robobo_lab::report::{ReportOptions, RunSeries, write_report};
+//! # let dir = std::env::temp_dir().join(format!("robobo-report-doc-{}", std::process::id()));
+//! let run = |reward: &str, seed, last| RunSeries {
+//!     task: "collect".into(),
+//!     reward: reward.into(),
+//!     seed,
+//!     metric_name: "food_collected".into(),
+//!     per_episode: vec![0.0, 1.0, last],
+//!     final_metric: last,
+//! };
+//! let runs = [run("observation", 0, 4.0), run("observation", 1, 6.0), run("ground_truth", 0, 1.0)];
+//! let files = write_report(&dir, &runs, &ReportOptions::default())?;
+//! assert_eq!(files.summary.winners[0].reward, "observation");
+//! assert!(files.html.is_file() && files.plots.overview.is_file());
+//! # std::fs::remove_dir_all(&dir)?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+mod atomic;
+mod error;
+mod font;
+mod html;
+mod plot;
+mod runs;
+mod stats;
+mod summary;
+
+use std::path::{Path, PathBuf};
+
+pub use self::atomic::write_atomic;
+pub use self::error::{ReportError, ReportErrorKind};
+pub use self::html::{gif_path, write_html};
+pub use self::plot::{BAND_DESCRIPTION, LearningCurvePlots, OVERVIEW_TITLE_HEIGHT, PlotOptions, plot_learning_curves};
+pub use self::runs::RunSeries;
+pub use self::stats::{ConfidenceInterval, bootstrap_mean_ci, interquartile_mean, mean, median};
+pub use self::summary::{
+    BOOTSTRAP_RESAMPLES, CONFIDENCE, CellSummary, SUMMARY_CSV_COLUMNS, Summary, SummaryFiles, TaskWinner,
+    summarise, write_summary,
+};
+
+/// What [`write_report`] needs beyond the runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportOptions {
+    /// The page title of `report.html`. Default `"robobo-lab grid report"`.
+    pub title: String,
+    /// The seed of the bootstrap resampling. Default 0.
+    pub bootstrap_seed: u64,
+    /// How the learning curves are drawn.
+    pub plot: PlotOptions,
+}
+
+impl Default for ReportOptions {
+    fn default() -> Self {
+        ReportOptions {
+            title: "robobo-lab grid report".to_string(),
+            bootstrap_seed: 0,
+            plot: PlotOptions::default(),
+        }
+    }
+}
+
+/// Everything [`write_report`] produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportFiles {
+    /// The statistics behind the tables.
+    pub summary: Summary,
+    /// `summary.csv` and `summary.md`.
+    pub summary_files: SummaryFiles,
+    /// The learning-curve PNGs.
+    pub plots: LearningCurvePlots,
+    /// `report.html`.
+    pub html: PathBuf,
+}
+
+/// Writes the whole report for `runs` into `dir` (created if needed): the summary files, the plots and
+/// the HTML page, each atomically. Same runs and options, same files, whatever the order of `runs`.
+///
+/// # Errors
+/// See [`summarise`], [`write_summary`], [`plot_learning_curves`] and [`write_html`].
+pub fn write_report(dir: &Path, runs: &[RunSeries], options: &ReportOptions) -> Result<ReportFiles, ReportError> {
+    let summary = summarise(runs, options.bootstrap_seed)?;
+    let summary_files = write_summary(dir, &summary)?;
+    let plots = plot_learning_curves(dir, runs, &options.plot)?;
+    let html = write_html(dir, &options.title, &summary, &plots)?;
+    Ok(ReportFiles { summary, summary_files, plots, html })
+}

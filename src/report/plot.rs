@@ -1,0 +1,386 @@
+//! Learning-curve PNGs: one per task (one line per reward function, a band over seeds) and an overview
+//! grid (rows tasks, columns reward functions), drawn with plotters and the embedded font.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use image::ImageEncoder;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::atomic::{create_dir, write_atomic};
+use super::error::{ReportError, ReportErrorKind};
+use super::font::{FAMILY, ensure_registered};
+use super::runs::{CellKey, RunSeries, group_by_cell, metric_label};
+use super::stats::{moving_average, quantile_sorted};
+
+/// How the learning curves are drawn.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlotOptions {
+    /// The moving-average window in episodes. Default `None`: a tenth of the task's longest run,
+    /// rounded, between 1 and 50 episodes.
+    pub smoothing_window: Option<usize>,
+    /// Width and height in pixels of each task's PNG. Default 1000 x 600.
+    pub curve_size: (u32, u32),
+    /// Width and height in pixels of one panel of the overview grid. Default 420 x 300.
+    pub overview_panel_size: (u32, u32),
+}
+
+impl Default for PlotOptions {
+    fn default() -> Self {
+        PlotOptions { smoothing_window: None, curve_size: (1000, 600), overview_panel_size: (420, 300) }
+    }
+}
+
+/// The height in pixels of the overview's title strip, above its panels.
+pub const OVERVIEW_TITLE_HEIGHT: u32 = 60;
+
+/// The PNGs that [`plot_learning_curves`] wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LearningCurvePlots {
+    /// One learning-curve PNG per task, by task name: `(task, dir/plots/learning_curve_<task>.png)`.
+    pub per_task: Vec<(String, PathBuf)>,
+    /// `dir/plots/overview.png`: rows tasks, columns reward functions.
+    pub overview: PathBuf,
+}
+
+/// Okabe-Ito colours, distinguishable with the common colour-vision deficiencies; reward functions get
+/// them in name order, the same colour on every plot.
+const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),
+    RGBColor(230, 159, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(213, 94, 0),
+    RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+    RGBColor(120, 120, 120),
+];
+
+/// What the band shows, for legends and captions.
+pub const BAND_DESCRIPTION: &str = "line: median over seeds; band: 25th-75th percentile over seeds";
+
+/// Draws `dir/plots/learning_curve_<task>.png` for every task and `dir/plots/overview.png`, each written
+/// atomically. Each seed's per-episode metric is smoothed by a trailing moving average (the window is in
+/// the axis label); per episode the line is the median over seeds and the band spans their 25th to 75th
+/// percentile (linear interpolation). Colours follow the reward functions' names, the same on every plot.
+///
+/// # Errors
+/// [`ReportErrorKind::NoRuns`], [`ReportErrorKind::InvalidRun`] or [`ReportErrorKind::DuplicateRun`] for
+/// bad input; [`ReportErrorKind::Plot`], [`ReportErrorKind::Encode`] or [`ReportErrorKind::Io`] naming the
+/// image.
+pub fn plot_learning_curves(
+    dir: &Path,
+    runs: &[RunSeries],
+    options: &PlotOptions,
+) -> Result<LearningCurvePlots, ReportError> {
+    let cells = group_by_cell(runs)?;
+    ensure_registered()?;
+    let plots_dir = dir.join("plots");
+    create_dir(&plots_dir)?;
+
+    let tasks = task_curves(&cells, options.smoothing_window);
+    let rewards: Vec<&str> = {
+        let mut names: Vec<&str> = cells.keys().map(|(_, reward)| reward.as_str()).collect();
+        names.sort_unstable();
+        names.dedup();
+        names
+    };
+    let colour = |reward: &str| {
+        let i = rewards.iter().position(|r| *r == reward).unwrap_or(0);
+        PALETTE[i % PALETTE.len()]
+    };
+
+    let mut per_task = Vec::with_capacity(tasks.len());
+    for task in &tasks {
+        let path = plots_dir.join(format!("learning_curve_{}.png", task.name));
+        render_png(&path, options.curve_size, |root| draw_task(root, task, &colour))?;
+        per_task.push((task.name.clone(), path));
+    }
+
+    let (panel_w, panel_h) = options.overview_panel_size;
+    let cols = rewards.len().max(1) as u32;
+    let size = (panel_w * cols, panel_h * tasks.len().max(1) as u32 + OVERVIEW_TITLE_HEIGHT);
+    let overview = plots_dir.join("overview.png");
+    render_png(&overview, size, |root| draw_overview(root, &tasks, &rewards, &colour))?;
+    Ok(LearningCurvePlots { per_task, overview })
+}
+
+/// One task's smoothed curves.
+struct TaskCurves {
+    name: String,
+    metric_name: String,
+    window: usize,
+    episodes: usize,
+    /// The band's lowest and highest values over all its reward functions.
+    y_range: (f64, f64),
+    curves: Vec<Curve>,
+}
+
+/// One cell's curve: per episode `(episode, q25, median, q75)` over seeds.
+struct Curve {
+    reward: String,
+    n_seeds: usize,
+    points: Vec<(f64, f64, f64, f64)>,
+}
+
+fn task_curves(cells: &BTreeMap<CellKey, Vec<&RunSeries>>, window: Option<usize>) -> Vec<TaskCurves> {
+    let mut tasks: Vec<TaskCurves> = Vec::new();
+    for ((task, _), runs) in cells {
+        if tasks.last().is_none_or(|t| &t.name != task) {
+            let episodes = cells
+                .iter()
+                .filter(|((t, _), _)| t == task)
+                .flat_map(|(_, runs)| runs.iter().map(|r| r.per_episode.len()))
+                .max()
+                .unwrap_or(0);
+            let auto = ((episodes as f64 / 10.0).round() as usize).clamp(1, 50);
+            tasks.push(TaskCurves {
+                name: task.clone(),
+                metric_name: runs[0].metric_name.clone(),
+                window: window.unwrap_or(auto).max(1),
+                episodes,
+                y_range: (f64::INFINITY, f64::NEG_INFINITY),
+                curves: Vec::new(),
+            });
+        }
+        let Some(current) = tasks.last_mut() else { continue };
+        let curve = cell_curve(runs, current.window);
+        for &(_, low, _, high) in &curve.points {
+            current.y_range = (current.y_range.0.min(low), current.y_range.1.max(high));
+        }
+        current.curves.push(curve);
+    }
+    tasks
+}
+
+fn cell_curve(runs: &[&RunSeries], window: usize) -> Curve {
+    let smoothed: Vec<Vec<f64>> = runs.iter().map(|r| moving_average(&r.per_episode, window)).collect();
+    let episodes = smoothed.iter().map(Vec::len).max().unwrap_or(0);
+    let mut column = Vec::with_capacity(smoothed.len());
+    let points = (0..episodes)
+        .filter_map(|i| {
+            column.clear();
+            column.extend(smoothed.iter().filter_map(|s| s.get(i).copied()));
+            column.sort_by(f64::total_cmp);
+            let q = |p| quantile_sorted(&column, p);
+            Some(((i + 1) as f64, q(0.25)?, q(0.5)?, q(0.75)?))
+        })
+        .collect();
+    Curve { reward: runs[0].reward.clone(), n_seeds: runs.len(), points }
+}
+
+/// The y axis: from `min(0, lowest)` to a little above the highest value; never an empty range.
+fn y_axis(range: (f64, f64)) -> (f64, f64) {
+    let (low, high) = if range.0.is_finite() { range } else { (0.0, 1.0) };
+    let low = low.min(0.0);
+    let span = if high - low > 1e-9 { high - low } else { 1.0 };
+    (low, low + span * 1.12)
+}
+
+fn x_axis(episodes: usize) -> (f64, f64) {
+    (1.0, (episodes.max(2)) as f64)
+}
+
+fn y_description(task: &TaskCurves) -> String {
+    let (label, unit) = metric_label(&task.metric_name);
+    let unit = unit.map(|u| format!(" ({u})")).unwrap_or_default();
+    format!("{label}{unit}, moving average of {} episodes", task.window)
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+fn draw_task(root: &Area<'_>, task: &TaskCurves, colour: &dyn Fn(&str) -> RGBColor) -> DrawResult {
+    root.fill(&WHITE)?;
+    let (label, _) = metric_label(&task.metric_name);
+    let (x0, x1) = x_axis(task.episodes);
+    let (y0, y1) = y_axis(task.y_range);
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{}: {label} per training episode", task.name), (FAMILY, 26))
+        .margin(16)
+        .x_label_area_size(52)
+        .y_label_area_size(78)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("training episode")
+        .y_desc(y_description(task))
+        .axis_desc_style((FAMILY, 18))
+        .label_style((FAMILY, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for curve in &task.curves {
+        draw_band(&mut chart, curve, colour(&curve.reward))?;
+    }
+    for curve in &task.curves {
+        let c = colour(&curve.reward);
+        chart
+            .draw_series(LineSeries::new(curve.points.iter().map(|p| (p.0, p.2)), c.stroke_width(3)))?
+            .label(format!("{} ({} seeds)", curve.reward, curve.n_seeds))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+    }
+    chart
+        .draw_series(std::iter::empty::<Polygon<(f64, f64)>>())?
+        .label(BAND_DESCRIPTION)
+        .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 24, y + 6)], BLACK.mix(0.2).filled()));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .label_font((FAMILY, 16))
+        .draw()?;
+    Ok(())
+}
+
+fn draw_band<'a>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    curve: &Curve,
+    c: RGBColor,
+) -> DrawResult {
+    let outline: Vec<(f64, f64)> = curve
+        .points
+        .iter()
+        .map(|p| (p.0, p.3))
+        .chain(curve.points.iter().rev().map(|p| (p.0, p.1)))
+        .collect();
+    chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(0.22).filled())))?;
+    Ok(())
+}
+
+fn draw_overview(
+    root: &Area<'_>,
+    tasks: &[TaskCurves],
+    rewards: &[&str],
+    colour: &dyn Fn(&str) -> RGBColor,
+) -> DrawResult {
+    root.fill(&WHITE)?;
+    let (header, body) = root.split_vertically(OVERVIEW_TITLE_HEIGHT);
+    header.draw_text(
+        "Learning curves: rows are tasks, columns reward functions",
+        &(FAMILY, 24).into_font().color(&BLACK),
+        (16, 8),
+    )?;
+    header.draw_text(
+        &format!("{BAND_DESCRIPTION}; each seed smoothed by a moving average (window in the panel title)"),
+        &(FAMILY, 15).into_font().color(&BLACK.mix(0.75)),
+        (16, 38),
+    )?;
+    let panels = body.split_evenly((tasks.len().max(1), rewards.len().max(1)));
+    for (row, task) in tasks.iter().enumerate() {
+        let (x0, x1) = x_axis(task.episodes);
+        let (y0, y1) = y_axis(task.y_range);
+        let (label, unit) = metric_label(&task.metric_name);
+        let unit = unit.map(|u| format!(" ({u})")).unwrap_or_default();
+        for (col, reward) in rewards.iter().enumerate() {
+            let Some(panel) = panels.get(row * rewards.len() + col) else { continue };
+            let curve = task.curves.iter().find(|c| c.reward == *reward);
+            let seeds = curve.map_or(0, |c| c.n_seeds);
+            let mut chart = ChartBuilder::on(panel)
+                .caption(
+                    format!("{} / {reward} ({seeds} seeds, window {})", task.name, task.window),
+                    (FAMILY, 15),
+                )
+                .margin(8)
+                .x_label_area_size(34)
+                .y_label_area_size(48)
+                .build_cartesian_2d(x0..x1, y0..y1)?;
+            chart
+                .configure_mesh()
+                .x_desc("episode")
+                .y_desc(format!("{label}{unit}"))
+                .axis_desc_style((FAMILY, 13))
+                .label_style((FAMILY, 11))
+                .x_labels(5)
+                .y_labels(5)
+                .light_line_style(RGBColor(238, 238, 238))
+                .draw()?;
+            match curve {
+                Some(curve) => {
+                    let c = colour(reward);
+                    draw_band(&mut chart, curve, c)?;
+                    chart.draw_series(LineSeries::new(curve.points.iter().map(|p| (p.0, p.2)), c.stroke_width(2)))?;
+                }
+                None => {
+                    let (w, h) = panel.dim_in_pixel();
+                    panel.draw_text(
+                        "not run",
+                        &(FAMILY, 16).into_font().color(&BLACK.mix(0.6)),
+                        (w as i32 / 2 - 28, h as i32 / 2),
+                    )?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Renders into an RGB buffer, encodes it as PNG and writes it atomically to `path`.
+fn render_png(
+    path: &Path,
+    (width, height): (u32, u32),
+    draw: impl FnOnce(&Area<'_>) -> DrawResult,
+) -> Result<(), ReportError> {
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        let plot_error = |e: &dyn std::fmt::Display| ReportError::from(ReportErrorKind::Plot {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        });
+        draw(&root).map_err(|e| plot_error(&e))?;
+        root.present().map_err(|e| plot_error(&e))?;
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| ReportErrorKind::Encode { path: path.to_path_buf(), message: e.to_string() })?;
+    write_atomic(path, &png)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn series(task: &str, reward: &str, seed: u64, per_episode: Vec<f64>) -> RunSeries {
+        RunSeries {
+            task: task.into(),
+            reward: reward.into(),
+            seed,
+            metric_name: "distance_without_collision_m".into(),
+            final_metric: per_episode.last().copied().unwrap_or(0.0),
+            per_episode,
+        }
+    }
+
+    #[test]
+    fn a_cell_curve_is_the_median_and_quartiles_of_the_smoothed_seeds() {
+        let a = series("avoid", "r", 0, vec![0.0, 2.0, 4.0]);
+        let b = series("avoid", "r", 1, vec![2.0, 4.0, 6.0]);
+        let c = series("avoid", "r", 2, vec![4.0, 6.0]);
+        // Window 2: a -> [0, 1, 3], b -> [2, 3, 5], c -> [4, 5].
+        let curve = cell_curve(&[&a, &b, &c], 2);
+        assert_eq!(curve.n_seeds, 3);
+        // Episode 1: [0, 2, 4] -> q25 1, median 2, q75 3. Episode 3: only a and b, [3, 5] -> 3.5, 4, 4.5.
+        assert_eq!(curve.points, vec![(1.0, 1.0, 2.0, 3.0), (2.0, 2.0, 3.0, 4.0), (3.0, 3.5, 4.0, 4.5)]);
+    }
+
+    #[test]
+    fn the_automatic_window_is_a_tenth_of_the_longest_run() {
+        let runs = vec![series("avoid", "r", 0, vec![1.0; 200]), series("avoid", "s", 0, vec![1.0; 30])];
+        let cells = group_by_cell(&runs).unwrap();
+        assert_eq!(task_curves(&cells, None)[0].window, 20);
+        assert_eq!(task_curves(&cells, Some(7))[0].window, 7);
+        let short = vec![series("avoid", "r", 0, vec![1.0; 3])];
+        assert_eq!(task_curves(&group_by_cell(&short).unwrap(), None)[0].window, 1);
+    }
+
+    #[test]
+    fn axes_are_never_empty() {
+        assert_eq!(y_axis((2.0, 2.0)), (0.0, 2.0 * 1.12));
+        assert_eq!(y_axis((0.0, 0.0)), (0.0, 1.12));
+        assert_eq!(y_axis((-1.0, 1.0)), (-1.0, -1.0 + 2.0 * 1.12));
+        assert_eq!(x_axis(1), (1.0, 2.0));
+        assert_eq!(x_axis(50), (1.0, 50.0));
+    }
+}
