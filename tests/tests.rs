@@ -1,1 +1,3 @@
 //! The root integration tests: one binary (faster links on two cores), one module per concern.
+
+mod report;

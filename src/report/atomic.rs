@@ -60,8 +60,10 @@ fn write_and_rename(temp: &Path, path: &Path, contents: &[u8]) -> Result<(), Rep
         .create_new(true)
         .open(temp)
         .map_err(|e| ReportError::io(temp, "create the temporary file", e))?;
-    file.write_all(contents).map_err(|e| ReportError::io(temp, "write the temporary file", e))?;
-    file.sync_all().map_err(|e| ReportError::io(temp, "sync the temporary file to disk", e))?;
+    file.write_all(contents)
+        .map_err(|e| ReportError::io(temp, "write the temporary file", e))?;
+    file.sync_all()
+        .map_err(|e| ReportError::io(temp, "sync the temporary file to disk", e))?;
     drop(file);
     fs::rename(temp, path).map_err(|e| ReportError::io(path, "rename the temporary file into place", e))?;
     sync_parent_dir(path)
@@ -102,8 +104,10 @@ mod tests {
     }
 
     fn entries(dir: &Path) -> Vec<String> {
-        let mut names: Vec<String> =
-            fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let mut names: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
         names.sort();
         names
     }
@@ -124,7 +128,12 @@ mod tests {
         let dir = scratch("missing");
         let path = dir.join("no_such_dir").join("a.csv");
         let err = write_atomic(&path, b"x").unwrap_err();
-        let ReportErrorKind::Io { path: at, operation, .. } = err.kind() else { panic!("{err}") };
+        let ReportErrorKind::Io {
+            path: at, operation, ..
+        } = err.kind()
+        else {
+            panic!("{err}")
+        };
         assert_eq!(*operation, "create the temporary file");
         assert!(at.starts_with(dir.join("no_such_dir")), "{}", at.display());
         assert!(err.to_string().contains("no_such_dir/.a.csv.tmp-"), "{err}");
@@ -139,7 +148,13 @@ mod tests {
         fs::create_dir(&target).unwrap();
         fs::write(target.join("keep"), b"k").unwrap();
         let err = write_atomic(&target, b"x").unwrap_err();
-        assert!(matches!(err.kind(), ReportErrorKind::Io { operation: "rename the temporary file into place", .. }));
+        assert!(matches!(
+            err.kind(),
+            ReportErrorKind::Io {
+                operation: "rename the temporary file into place",
+                ..
+            }
+        ));
         assert_eq!(entries(&dir), vec!["target".to_string()]);
         assert_eq!(fs::read(target.join("keep")).unwrap(), b"k");
         fs::remove_dir_all(&dir).unwrap();

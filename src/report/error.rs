@@ -94,7 +94,12 @@ impl ReportError {
     }
 
     pub(crate) fn io(path: impl Into<PathBuf>, operation: &'static str, source: std::io::Error) -> Self {
-        ReportErrorKind::Io { path: path.into(), operation, source }.into()
+        ReportErrorKind::Io {
+            path: path.into(),
+            operation,
+            source,
+        }
+        .into()
     }
 }
 

@@ -22,5 +22,9 @@ pub(crate) fn ensure_registered() -> Result<(), ReportError> {
             .iter()
             .all(|family| plotters::style::register_font(family, FontStyle::Normal, DEJAVU_SANS).is_ok())
     });
-    if ok { Ok(()) } else { Err(ReportErrorKind::Font.into()) }
+    if ok {
+        Ok(())
+    } else {
+        Err(ReportErrorKind::Font.into())
+    }
 }

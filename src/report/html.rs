@@ -34,7 +34,12 @@ pub fn write_html(
     Ok(path)
 }
 
-fn render(dir: &Path, title: &str, summary: &Summary, plots: &LearningCurvePlots) -> Result<String, ReportError> {
+fn render(
+    dir: &Path,
+    title: &str,
+    summary: &Summary,
+    plots: &LearningCurvePlots,
+) -> Result<String, ReportError> {
     let mut out = String::new();
     let _ = write!(
         out,
@@ -47,14 +52,18 @@ fn render(dir: &Path, title: &str, summary: &Summary, plots: &LearningCurvePlots
         "<p>The final task metric of each cell (greedy evaluation after training) over seeds; higher is \
          better. IQM: interquartile mean (Agarwal et al. 2021). 95% CI: percentile bootstrap interval of \
          the mean over seeds ({BOOTSTRAP_RESAMPLES} resamples, bootstrap seed {}). The winner has the \
-         highest mean; the win is clear when no other interval overlaps its interval. Curves: {}. Files: \
+         highest mean; the win is clear when no other interval overlaps its interval. Learning curves, \
+         {}. Files: \
          <a href=\"summary.csv\">summary.csv</a>, <a href=\"summary.md\">summary.md</a>.</p>",
         summary.bootstrap_seed,
         escape(BAND_DESCRIPTION)
     );
     for winner in &summary.winners {
         let task = winner.task.as_str();
-        let metric = summary.cells_of(task).next().map_or("", |c| c.metric_name.as_str());
+        let metric = summary
+            .cells_of(task)
+            .next()
+            .map_or("", |c| c.metric_name.as_str());
         let (label, unit) = metric_label(metric);
         let unit = unit.map(|u| format!(", {u}")).unwrap_or_default();
         let _ = writeln!(
@@ -88,7 +97,11 @@ fn render(dir: &Path, title: &str, summary: &Summary, plots: &LearningCurvePlots
                 c.max
             );
         }
-        let _ = writeln!(out, "</table>\n<p class=\"verdict\">{}</p>", escape(&winner.verdict()));
+        let _ = writeln!(
+            out,
+            "</table>\n<p class=\"verdict\">{}</p>",
+            escape(&winner.verdict())
+        );
         if let Some((_, png)) = plots.per_task.iter().find(|(t, _)| t == task) {
             let href = relative_link(dir, png)?;
             let _ = writeln!(
@@ -129,7 +142,8 @@ fn render(dir: &Path, title: &str, summary: &Summary, plots: &LearningCurvePlots
     Ok(out)
 }
 
-const STYLE: &str = "body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }
+const STYLE: &str =
+    "body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }
 table { border-collapse: collapse; margin: 1em 0; }
 th, td { border: 1px solid #ccc; padding: 0.3em 0.7em; text-align: right; }
 th:first-child, td:first-child { text-align: left; }
@@ -150,7 +164,9 @@ fn relative_link(dir: &Path, path: &Path) -> Result<String, ReportError> {
             reason,
         })
     };
-    let relative = path.strip_prefix(dir).map_err(|_| not_in_report("the file lies outside the report directory"))?;
+    let relative = path
+        .strip_prefix(dir)
+        .map_err(|_| not_in_report("the file lies outside the report directory"))?;
     if relative.components().any(|c| !matches!(c, Component::Normal(_))) {
         return Err(not_in_report("the file lies outside the report directory"));
     }
@@ -201,9 +217,18 @@ mod tests {
 
     #[test]
     fn text_and_paths_are_escaped() {
-        assert_eq!(escape("a<b & \"c\" 'd'>"), "a&lt;b &amp; &quot;c&quot; &#39;d&#39;&gt;");
-        assert_eq!(url_path(Path::new("plots/learning curve#1.png")), "plots/learning%20curve%231.png");
-        assert_eq!(url_path(&gif_path("avoid", "ground_truth")), "gifs/avoid__ground_truth.gif");
+        assert_eq!(
+            escape("a<b & \"c\" 'd'>"),
+            "a&lt;b &amp; &quot;c&quot; &#39;d&#39;&gt;"
+        );
+        assert_eq!(
+            url_path(Path::new("plots/learning curve#1.png")),
+            "plots/learning%20curve%231.png"
+        );
+        assert_eq!(
+            url_path(&gif_path("avoid", "ground_truth")),
+            "gifs/avoid__ground_truth.gif"
+        );
     }
 
     #[test]
@@ -211,7 +236,10 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("robobo-html-links-{}", std::process::id()));
         std::fs::create_dir_all(dir.join("plots")).unwrap();
         std::fs::write(dir.join("plots").join("a.png"), b"x").unwrap();
-        assert_eq!(relative_link(&dir, &dir.join("plots").join("a.png")).unwrap(), "plots/a.png");
+        assert_eq!(
+            relative_link(&dir, &dir.join("plots").join("a.png")).unwrap(),
+            "plots/a.png"
+        );
         let missing = relative_link(&dir, &dir.join("plots").join("b.png")).unwrap_err();
         let expected = format!(
             "{}: cannot be shown in the report in {}: the file does not exist",
@@ -220,9 +248,19 @@ mod tests {
         );
         assert_eq!(missing.to_string(), expected);
         let outside = relative_link(&dir, Path::new("/etc/passwd")).unwrap_err();
-        assert!(outside.to_string().ends_with("the file lies outside the report directory"), "{outside}");
+        assert!(
+            outside
+                .to_string()
+                .ends_with("the file lies outside the report directory"),
+            "{outside}"
+        );
         let sneaky = relative_link(&dir, &dir.join("..").join("x.png")).unwrap_err();
-        assert!(sneaky.to_string().ends_with("the file lies outside the report directory"), "{sneaky}");
+        assert!(
+            sneaky
+                .to_string()
+                .ends_with("the file lies outside the report directory"),
+            "{sneaky}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -49,7 +49,9 @@ use std::path::{Path, PathBuf};
 pub use self::atomic::write_atomic;
 pub use self::error::{ReportError, ReportErrorKind};
 pub use self::html::{gif_path, write_html};
-pub use self::plot::{BAND_DESCRIPTION, LearningCurvePlots, OVERVIEW_TITLE_HEIGHT, PlotOptions, plot_learning_curves};
+pub use self::plot::{
+    BAND_DESCRIPTION, LearningCurvePlots, OVERVIEW_TITLE_HEIGHT, PlotOptions, plot_learning_curves,
+};
 pub use self::runs::RunSeries;
 pub use self::stats::{ConfidenceInterval, bootstrap_mean_ci, interquartile_mean, mean, median};
 pub use self::summary::{
@@ -96,10 +98,19 @@ pub struct ReportFiles {
 ///
 /// # Errors
 /// See [`summarise`], [`write_summary`], [`plot_learning_curves`] and [`write_html`].
-pub fn write_report(dir: &Path, runs: &[RunSeries], options: &ReportOptions) -> Result<ReportFiles, ReportError> {
+pub fn write_report(
+    dir: &Path,
+    runs: &[RunSeries],
+    options: &ReportOptions,
+) -> Result<ReportFiles, ReportError> {
     let summary = summarise(runs, options.bootstrap_seed)?;
     let summary_files = write_summary(dir, &summary)?;
     let plots = plot_learning_curves(dir, runs, &options.plot)?;
     let html = write_html(dir, &options.title, &summary, &plots)?;
-    Ok(ReportFiles { summary, summary_files, plots, html })
+    Ok(ReportFiles {
+        summary,
+        summary_files,
+        plots,
+        html,
+    })
 }

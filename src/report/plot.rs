@@ -28,7 +28,11 @@ pub struct PlotOptions {
 
 impl Default for PlotOptions {
     fn default() -> Self {
-        PlotOptions { smoothing_window: None, curve_size: (1000, 600), overview_panel_size: (420, 300) }
+        PlotOptions {
+            smoothing_window: None,
+            curve_size: (1000, 600),
+            overview_panel_size: (420, 300),
+        }
     }
 }
 
@@ -99,9 +103,14 @@ pub fn plot_learning_curves(
 
     let (panel_w, panel_h) = options.overview_panel_size;
     let cols = rewards.len().max(1) as u32;
-    let size = (panel_w * cols, panel_h * tasks.len().max(1) as u32 + OVERVIEW_TITLE_HEIGHT);
+    let size = (
+        panel_w * cols,
+        panel_h * tasks.len().max(1) as u32 + OVERVIEW_TITLE_HEIGHT,
+    );
     let overview = plots_dir.join("overview.png");
-    render_png(&overview, size, |root| draw_overview(root, &tasks, &rewards, &colour))?;
+    render_png(&overview, size, |root| {
+        draw_overview(root, &tasks, &rewards, &colour)
+    })?;
     Ok(LearningCurvePlots { per_task, overview })
 }
 
@@ -111,6 +120,8 @@ struct TaskCurves {
     metric_name: String,
     window: usize,
     episodes: usize,
+    /// Every per-episode value is 0 or 1 (a success flag): its moving average is a success rate.
+    binary: bool,
     /// The band's lowest and highest values over all its reward functions.
     y_range: (f64, f64),
     curves: Vec<Curve>,
@@ -139,11 +150,16 @@ fn task_curves(cells: &BTreeMap<CellKey, Vec<&RunSeries>>, window: Option<usize>
                 metric_name: runs[0].metric_name.clone(),
                 window: window.unwrap_or(auto).max(1),
                 episodes,
+                binary: true,
                 y_range: (f64::INFINITY, f64::NEG_INFINITY),
                 curves: Vec::new(),
             });
         }
         let Some(current) = tasks.last_mut() else { continue };
+        current.binary &= runs
+            .iter()
+            .flat_map(|r| &r.per_episode)
+            .all(|&x| x == 0.0 || x == 1.0);
         let curve = cell_curve(runs, current.window);
         for &(_, low, _, high) in &curve.points {
             current.y_range = (current.y_range.0.min(low), current.y_range.1.max(high));
@@ -154,7 +170,10 @@ fn task_curves(cells: &BTreeMap<CellKey, Vec<&RunSeries>>, window: Option<usize>
 }
 
 fn cell_curve(runs: &[&RunSeries], window: usize) -> Curve {
-    let smoothed: Vec<Vec<f64>> = runs.iter().map(|r| moving_average(&r.per_episode, window)).collect();
+    let smoothed: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|r| moving_average(&r.per_episode, window))
+        .collect();
     let episodes = smoothed.iter().map(Vec::len).max().unwrap_or(0);
     let mut column = Vec::with_capacity(smoothed.len());
     let points = (0..episodes)
@@ -166,7 +185,11 @@ fn cell_curve(runs: &[&RunSeries], window: usize) -> Curve {
             Some(((i + 1) as f64, q(0.25)?, q(0.5)?, q(0.75)?))
         })
         .collect();
-    Curve { reward: runs[0].reward.clone(), n_seeds: runs.len(), points }
+    Curve {
+        reward: runs[0].reward.clone(),
+        n_seeds: runs.len(),
+        points,
+    }
 }
 
 /// The y axis: from `min(0, lowest)` to a little above the highest value; never an empty range.
@@ -182,9 +205,35 @@ fn x_axis(episodes: usize) -> (f64, f64) {
 }
 
 fn y_description(task: &TaskCurves) -> String {
+    format!(
+        "{}, moving average of {} episodes",
+        short_y_description(task),
+        task.window
+    )
+}
+
+/// The metric with its unit, or "success rate" for a 0/1 metric.
+fn short_y_description(task: &TaskCurves) -> String {
     let (label, unit) = metric_label(&task.metric_name);
-    let unit = unit.map(|u| format!(" ({u})")).unwrap_or_default();
-    format!("{label}{unit}, moving average of {} episodes", task.window)
+    match unit {
+        _ if task.binary => format!("{label} (success rate)"),
+        Some(unit) => format!("{label} ({unit})"),
+        None => label,
+    }
+}
+
+/// "1 seed", "3 seeds".
+fn seeds_label(n: usize) -> String {
+    if n == 1 {
+        "1 seed".to_string()
+    } else {
+        format!("{n} seeds")
+    }
+}
+
+/// Episode ticks are whole numbers.
+fn episode_tick(x: &f64) -> String {
+    format!("{x:.0}")
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
@@ -196,14 +245,19 @@ fn draw_task(root: &Area<'_>, task: &TaskCurves, colour: &dyn Fn(&str) -> RGBCol
     let (x0, x1) = x_axis(task.episodes);
     let (y0, y1) = y_axis(task.y_range);
     let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: {label} per training episode", task.name), (FAMILY, 26))
+        .caption(
+            format!("{}: {label} per training episode", task.name),
+            (FAMILY, 26),
+        )
         .margin(16)
+        .margin_right(32)
         .x_label_area_size(52)
         .y_label_area_size(78)
         .build_cartesian_2d(x0..x1, y0..y1)?;
     chart
         .configure_mesh()
         .x_desc("training episode")
+        .x_label_formatter(&episode_tick)
         .y_desc(y_description(task))
         .axis_desc_style((FAMILY, 18))
         .label_style((FAMILY, 15))
@@ -215,8 +269,11 @@ fn draw_task(root: &Area<'_>, task: &TaskCurves, colour: &dyn Fn(&str) -> RGBCol
     for curve in &task.curves {
         let c = colour(&curve.reward);
         chart
-            .draw_series(LineSeries::new(curve.points.iter().map(|p| (p.0, p.2)), c.stroke_width(3)))?
-            .label(format!("{} ({} seeds)", curve.reward, curve.n_seeds))
+            .draw_series(LineSeries::new(
+                curve.points.iter().map(|p| (p.0, p.2)),
+                c.stroke_width(3),
+            ))?
+            .label(format!("{} ({})", curve.reward, seeds_label(curve.n_seeds)))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
     }
     chart
@@ -234,7 +291,11 @@ fn draw_task(root: &Area<'_>, task: &TaskCurves, colour: &dyn Fn(&str) -> RGBCol
 }
 
 fn draw_band<'a>(
-    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    chart: &mut ChartContext<
+        'a,
+        BitMapBackend<'a>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
     curve: &Curve,
     c: RGBColor,
 ) -> DrawResult {
@@ -270,27 +331,35 @@ fn draw_overview(
     for (row, task) in tasks.iter().enumerate() {
         let (x0, x1) = x_axis(task.episodes);
         let (y0, y1) = y_axis(task.y_range);
-        let (label, unit) = metric_label(&task.metric_name);
-        let unit = unit.map(|u| format!(" ({u})")).unwrap_or_default();
+        let y_desc = short_y_description(task);
         for (col, reward) in rewards.iter().enumerate() {
-            let Some(panel) = panels.get(row * rewards.len() + col) else { continue };
+            let Some(panel) = panels.get(row * rewards.len() + col) else {
+                continue;
+            };
             let curve = task.curves.iter().find(|c| c.reward == *reward);
             let seeds = curve.map_or(0, |c| c.n_seeds);
             let mut chart = ChartBuilder::on(panel)
                 .caption(
-                    format!("{} / {reward} ({seeds} seeds, window {})", task.name, task.window),
+                    format!(
+                        "{} / {reward} ({}, window {})",
+                        task.name,
+                        seeds_label(seeds),
+                        task.window
+                    ),
                     (FAMILY, 15),
                 )
                 .margin(8)
+                .margin_right(20)
                 .x_label_area_size(34)
                 .y_label_area_size(48)
                 .build_cartesian_2d(x0..x1, y0..y1)?;
             chart
                 .configure_mesh()
                 .x_desc("episode")
-                .y_desc(format!("{label}{unit}"))
+                .x_label_formatter(&episode_tick)
+                .y_desc(y_desc.as_str())
                 .axis_desc_style((FAMILY, 13))
-                .label_style((FAMILY, 11))
+                .label_style((FAMILY, 12))
                 .x_labels(5)
                 .y_labels(5)
                 .light_line_style(RGBColor(238, 238, 238))
@@ -299,7 +368,10 @@ fn draw_overview(
                 Some(curve) => {
                     let c = colour(reward);
                     draw_band(&mut chart, curve, c)?;
-                    chart.draw_series(LineSeries::new(curve.points.iter().map(|p| (p.0, p.2)), c.stroke_width(2)))?;
+                    chart.draw_series(LineSeries::new(
+                        curve.points.iter().map(|p| (p.0, p.2)),
+                        c.stroke_width(2),
+                    ))?;
                 }
                 None => {
                     let (w, h) = panel.dim_in_pixel();
@@ -324,17 +396,22 @@ fn render_png(
     let mut pixels = vec![0u8; width as usize * height as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
-        let plot_error = |e: &dyn std::fmt::Display| ReportError::from(ReportErrorKind::Plot {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        });
+        let plot_error = |e: &dyn std::fmt::Display| {
+            ReportError::from(ReportErrorKind::Plot {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })
+        };
         draw(&root).map_err(|e| plot_error(&e))?;
         root.present().map_err(|e| plot_error(&e))?;
     }
     let mut png = Vec::new();
     image::codecs::png::PngEncoder::new(&mut png)
         .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
-        .map_err(|e| ReportErrorKind::Encode { path: path.to_path_buf(), message: e.to_string() })?;
+        .map_err(|e| ReportErrorKind::Encode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
     write_atomic(path, &png)
 }
 
@@ -362,12 +439,18 @@ mod tests {
         let curve = cell_curve(&[&a, &b, &c], 2);
         assert_eq!(curve.n_seeds, 3);
         // Episode 1: [0, 2, 4] -> q25 1, median 2, q75 3. Episode 3: only a and b, [3, 5] -> 3.5, 4, 4.5.
-        assert_eq!(curve.points, vec![(1.0, 1.0, 2.0, 3.0), (2.0, 2.0, 3.0, 4.0), (3.0, 3.5, 4.0, 4.5)]);
+        assert_eq!(
+            curve.points,
+            vec![(1.0, 1.0, 2.0, 3.0), (2.0, 2.0, 3.0, 4.0), (3.0, 3.5, 4.0, 4.5)]
+        );
     }
 
     #[test]
     fn the_automatic_window_is_a_tenth_of_the_longest_run() {
-        let runs = vec![series("avoid", "r", 0, vec![1.0; 200]), series("avoid", "s", 0, vec![1.0; 30])];
+        let runs = vec![
+            series("avoid", "r", 0, vec![1.0; 200]),
+            series("avoid", "s", 0, vec![1.0; 30]),
+        ];
         let cells = group_by_cell(&runs).unwrap();
         assert_eq!(task_curves(&cells, None)[0].window, 20);
         assert_eq!(task_curves(&cells, Some(7))[0].window, 7);

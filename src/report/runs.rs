@@ -42,10 +42,18 @@ pub(crate) fn group_by_cell(runs: &[RunSeries]) -> Result<BTreeMap<CellKey, Vec<
             return Err(invalid(run, "metric_name", "is empty".to_string()));
         }
         if !run.final_metric.is_finite() {
-            return Err(invalid(run, "final_metric", format!("{} is not a finite number", run.final_metric)));
+            return Err(invalid(
+                run,
+                "final_metric",
+                format!("{} is not a finite number", run.final_metric),
+            ));
         }
         if let Some((i, x)) = run.per_episode.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-            return Err(invalid(run, &format!("per_episode[{i}]"), format!("{x} is not a finite number")));
+            return Err(invalid(
+                run,
+                &format!("per_episode[{i}]"),
+                format!("{x} is not a finite number"),
+            ));
         }
         let first = *metric_of_task.entry(run.task.as_str()).or_insert(run);
         if first.metric_name != run.metric_name {
@@ -58,7 +66,10 @@ pub(crate) fn group_by_cell(runs: &[RunSeries]) -> Result<BTreeMap<CellKey, Vec<
                 ),
             ));
         }
-        cells.entry((run.task.clone(), run.reward.clone())).or_default().push(run);
+        cells
+            .entry((run.task.clone(), run.reward.clone()))
+            .or_default()
+            .push(run);
     }
     for cell in cells.values_mut() {
         cell.sort_by_key(|run| run.seed);
@@ -78,7 +89,9 @@ pub(crate) fn group_by_cell(runs: &[RunSeries]) -> Result<BTreeMap<CellKey, Vec<
 fn check_name(run: &RunSeries, field: &str, name: &str) -> Result<(), ReportError> {
     let usable = !name.is_empty()
         && !name.starts_with('.')
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
     if usable {
         Ok(())
     } else {
@@ -138,7 +151,10 @@ pub(crate) mod tests {
         let cells = group_by_cell(&runs).unwrap();
         let keys: Vec<_> = cells.keys().map(|(t, r)| format!("{t}/{r}")).collect();
         assert_eq!(keys, ["collect/ground_truth", "collect/observation"]);
-        let seeds: Vec<u64> = cells[&("collect".into(), "observation".into())].iter().map(|r| r.seed).collect();
+        let seeds: Vec<u64> = cells[&("collect".into(), "observation".into())]
+            .iter()
+            .map(|r| r.seed)
+            .collect();
         assert_eq!(seeds, [0, 2]);
     }
 
@@ -170,15 +186,24 @@ pub(crate) mod tests {
              \"food_collected\" of run avoid/observation/seed 3 of the same task"
         );
         assert_eq!(
-            err(vec![run("avoid", "observation", 3, 1.0), run("avoid", "observation", 3, 2.0)]),
+            err(vec![
+                run("avoid", "observation", 3, 1.0),
+                run("avoid", "observation", 3, 2.0)
+            ]),
             "run avoid/observation/seed 3 appears twice (merged shards that overlap?)"
         );
     }
 
     #[test]
     fn metric_labels_carry_their_units() {
-        assert_eq!(metric_label("distance_without_collision_m"), ("distance without collision".into(), Some("m")));
-        assert_eq!(metric_label("steps_to_deliver_steps"), ("steps to deliver".into(), Some("steps")));
+        assert_eq!(
+            metric_label("distance_without_collision_m"),
+            ("distance without collision".into(), Some("m"))
+        );
+        assert_eq!(
+            metric_label("steps_to_deliver_steps"),
+            ("steps to deliver".into(), Some("steps"))
+        );
         assert_eq!(metric_label("food_collected"), ("food collected".into(), None));
         assert_eq!(metric_label("_m"), (" m".into(), None));
     }

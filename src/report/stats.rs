@@ -162,10 +162,16 @@ mod tests {
         // n = 3: masses 1/12, 1/3, 1/12 of 1/2 -> x1/6 + 2 x2/3 + x3/6 = 1/6 + 8/6 + 4/6 = 13/6.
         assert!(close(interquartile_mean(&[4.0, 1.0, 2.0]).unwrap(), 13.0 / 6.0));
         // n = 5: 0.15, 0.2, 0.15 on x2, x3, x4: (0.3 + 0.6 + 0.6) / 0.5 = 3.0, the outlier has no weight.
-        assert!(close(interquartile_mean(&[100.0, 4.0, 3.0, 2.0, 1.0]).unwrap(), 3.0));
+        assert!(close(
+            interquartile_mean(&[100.0, 4.0, 3.0, 2.0, 1.0]).unwrap(),
+            3.0
+        ));
         // n = 6: x2 and x5 count half (1/12 of mass each), x3 and x4 fully (1/6 each):
         // (2/12 + 3/6 + 4/6 + 5/12) / 0.5 = (2 + 6 + 8 + 5) / 6 = 3.5.
-        assert!(close(interquartile_mean(&[1.0, 2.0, 3.0, 4.0, 5.0, 60.0]).unwrap(), 3.5));
+        assert!(close(
+            interquartile_mean(&[1.0, 2.0, 3.0, 4.0, 5.0, 60.0]).unwrap(),
+            3.5
+        ));
         assert_eq!(interquartile_mean(&[]), None);
     }
 
@@ -204,7 +210,10 @@ mod tests {
         let v = [3.1, 0.4, 2.7, 5.9, 1.3, 4.4, 0.8, 2.2, 3.6, 1.9];
         let a = bootstrap_mean_ci(&v, 0.95, 2_000, 9).unwrap();
         let b = bootstrap_mean_ci(&v, 0.95, 2_000, 9).unwrap();
-        assert_eq!((a.low.to_bits(), a.high.to_bits()), (b.low.to_bits(), b.high.to_bits()));
+        assert_eq!(
+            (a.low.to_bits(), a.high.to_bits()),
+            (b.low.to_bits(), b.high.to_bits())
+        );
         let c = bootstrap_mean_ci(&v, 0.95, 2_000, 10).unwrap();
         assert_ne!((a.low, a.high), (c.low, c.high));
         let m = mean(&v).unwrap();
@@ -233,7 +242,10 @@ mod tests {
         assert!(a.overlaps(&ConfidenceInterval { low: 1.0, high: 2.0 }));
         assert!(a.overlaps(&ConfidenceInterval { low: 0.2, high: 0.3 }));
         assert!(!a.overlaps(&ConfidenceInterval { low: 1.01, high: 2.0 }));
-        assert!(!a.overlaps(&ConfidenceInterval { low: -2.0, high: -0.5 }));
+        assert!(!a.overlaps(&ConfidenceInterval {
+            low: -2.0,
+            high: -0.5
+        }));
     }
 
     #[test]

@@ -82,7 +82,10 @@ impl TaskWinner {
         } else if self.is_clear() {
             format!("{head}; a clear win: no other reward function's CI overlaps.")
         } else {
-            format!("{head}; not a clear win: its CI overlaps that of {}.", self.overlapping.join(", "))
+            format!(
+                "{head}; not a clear win: its CI overlaps that of {}.",
+                self.overlapping.join(", ")
+            )
         }
     }
 }
@@ -157,7 +160,11 @@ pub fn summarise(runs: &[RunSeries], bootstrap_seed: u64) -> Result<Summary, Rep
         });
     }
     let winners = winners(&cells);
-    Ok(Summary { cells, winners, bootstrap_seed })
+    Ok(Summary {
+        cells,
+        winners,
+        bootstrap_seed,
+    })
 }
 
 /// A cell's bootstrap seed: `bootstrap_seed` mixed with a 64-bit FNV-1a hash of its names, stable
@@ -179,7 +186,9 @@ fn winners(cells: &[CellSummary]) -> Vec<TaskWinner> {
         let end = start + cells[start..].iter().take_while(|c| &c.task == task).count();
         let group = &cells[start..end];
         // The first cell by name among those with the highest mean.
-        let best = group.iter().fold(&group[0], |best, c| if c.mean > best.mean { c } else { best });
+        let best = group
+            .iter()
+            .fold(&group[0], |best, c| if c.mean > best.mean { c } else { best });
         let rivals: Vec<&CellSummary> = group.iter().filter(|c| c.reward != best.reward).collect();
         winners.push(TaskWinner {
             task: task.clone(),
@@ -232,7 +241,10 @@ pub const SUMMARY_CSV_COLUMNS: [&str; 13] = [
 /// [`ReportErrorKind::Io`] naming the file.
 pub fn write_summary(dir: &Path, summary: &Summary) -> Result<SummaryFiles, ReportError> {
     create_dir(dir)?;
-    let files = SummaryFiles { csv: dir.join("summary.csv"), markdown: dir.join("summary.md") };
+    let files = SummaryFiles {
+        csv: dir.join("summary.csv"),
+        markdown: dir.join("summary.md"),
+    };
     write_atomic(&files.csv, summary_csv(summary).as_bytes())?;
     write_atomic(&files.markdown, summary_markdown(summary).as_bytes())?;
     Ok(files)
@@ -279,7 +291,10 @@ pub(crate) fn summary_markdown(summary: &Summary) -> String {
     );
     for winner in &summary.winners {
         let task = winner.task.as_str();
-        let metric = summary.cells_of(task).next().map_or("", |c| c.metric_name.as_str());
+        let metric = summary
+            .cells_of(task)
+            .next()
+            .map_or("", |c| c.metric_name.as_str());
         let (label, unit) = metric_label(metric);
         let unit = unit.map(|u| format!(", {u}")).unwrap_or_default();
         let _ = writeln!(out, "\n## {task}: {label} (`{metric}`{unit})\n");
@@ -315,21 +330,30 @@ mod tests {
     use crate::report::runs::tests::run;
 
     fn cell<'a>(s: &'a Summary, task: &str, reward: &str) -> &'a CellSummary {
-        s.cells.iter().find(|c| c.task == task && c.reward == reward).unwrap()
+        s.cells
+            .iter()
+            .find(|c| c.task == task && c.reward == reward)
+            .unwrap()
     }
 
     #[test]
     fn a_cell_summary_has_hand_computed_statistics() {
         // Seeds 0..8 with final metrics 1..8, given out of order.
-        let runs: Vec<RunSeries> =
-            [5, 2, 7, 0, 3, 6, 1, 4].iter().map(|&s| run("collect", "observation", s, (s + 1) as f64)).collect();
+        let runs: Vec<RunSeries> = [5, 2, 7, 0, 3, 6, 1, 4]
+            .iter()
+            .map(|&s| run("collect", "observation", s, (s + 1) as f64))
+            .collect();
         let s = summarise(&runs, 0).unwrap();
         let c = cell(&s, "collect", "observation");
         assert_eq!(c.seeds, [0, 1, 2, 3, 4, 5, 6, 7]);
         assert_eq!(c.final_metrics, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
         assert_eq!((c.mean, c.iqm, c.median, c.min, c.max), (4.5, 4.5, 4.5, 1.0, 8.0));
         // The mean of 8 values from 1..8: the CI is a narrower range around 4.5 (std of the mean 0.81).
-        assert!(c.ci.low > 2.5 && c.ci.low < 4.0 && c.ci.high > 5.0 && c.ci.high < 6.5, "{:?}", c.ci);
+        assert!(
+            c.ci.low > 2.5 && c.ci.low < 4.0 && c.ci.high > 5.0 && c.ci.high < 6.5,
+            "{:?}",
+            c.ci
+        );
     }
 
     #[test]
@@ -342,8 +366,18 @@ mod tests {
             runs.push(run("collect", "state_machine", seed, 0.5 + jitter));
             // On avoid two rewards are close: observation's mean 2.25 beats ground_truth's 2.0, but
             // their CIs overlap.
-            runs.push(run("avoid", "ground_truth", seed, if seed % 2 == 0 { 1.0 } else { 3.0 }));
-            runs.push(run("avoid", "observation", seed, if seed % 2 == 0 { 1.5 } else { 3.0 }));
+            runs.push(run(
+                "avoid",
+                "ground_truth",
+                seed,
+                if seed % 2 == 0 { 1.0 } else { 3.0 },
+            ));
+            runs.push(run(
+                "avoid",
+                "observation",
+                seed,
+                if seed % 2 == 0 { 1.5 } else { 3.0 },
+            ));
         }
         let s = summarise(&runs, 3).unwrap();
         assert_eq!(s.tasks().collect::<Vec<_>>(), ["avoid", "collect"]);
@@ -359,24 +393,41 @@ mod tests {
         assert_eq!(avoid.mean, 2.25);
         assert_eq!(avoid.overlapping, ["ground_truth"]);
         assert!(!avoid.is_clear());
-        assert!(avoid.verdict().ends_with("not a clear win: its CI overlaps that of ground_truth."));
+        assert!(
+            avoid
+                .verdict()
+                .ends_with("not a clear win: its CI overlaps that of ground_truth.")
+        );
     }
 
     #[test]
     fn ties_go_to_the_first_name_and_are_never_clear() {
-        let runs = vec![run("t", "b", 0, 2.0), run("t", "a", 0, 2.0), run("t", "c", 0, 1.0)];
+        let runs = vec![
+            run("t", "b", 0, 2.0),
+            run("t", "a", 0, 2.0),
+            run("t", "c", 0, 1.0),
+        ];
         let s = summarise(&runs, 0).unwrap();
         let w = s.winner("t").unwrap();
-        assert_eq!((w.reward.as_str(), w.overlapping.clone()), ("a", vec!["b".to_string()]));
+        assert_eq!(
+            (w.reward.as_str(), w.overlapping.clone()),
+            ("a", vec!["b".to_string()])
+        );
         assert!(!w.is_clear());
         let alone = summarise(&[run("t", "a", 0, 2.0)], 0).unwrap();
         assert!(!alone.winners[0].is_clear());
-        assert!(alone.winners[0].verdict().ends_with("the only reward function run on this task."));
+        assert!(
+            alone.winners[0]
+                .verdict()
+                .ends_with("the only reward function run on this task.")
+        );
     }
 
     #[test]
     fn a_cell_does_not_depend_on_run_order_or_on_other_cells() {
-        let cell_runs: Vec<RunSeries> = (0..7).map(|s| run("collect", "observation", s, (s * s) as f64)).collect();
+        let cell_runs: Vec<RunSeries> = (0..7)
+            .map(|s| run("collect", "observation", s, (s * s) as f64))
+            .collect();
         let mut all = cell_runs.clone();
         all.extend((0..7).map(|s| run("avoid", "ground_truth", s, s as f64)));
         all.reverse();
@@ -405,9 +456,23 @@ mod tests {
              collect,observation,food_collected,2,5,5,5,4,6,4,6,true,true\n"
         );
         let md = summary_markdown(&s);
-        assert!(md.contains("\n## collect: food collected (`food_collected`)\n"), "{md}");
-        assert!(md.contains("| **observation** (winner) | 2 | 5.000 | 5.000 | [4.000, 6.000] | 5.000 | 4.000 | 6.000 |"), "{md}");
-        assert!(md.contains("| ground_truth | 2 | 1.000 | 1.000 | [1.000, 1.000] |"), "{md}");
-        assert!(md.contains("observation wins collect (mean 5.000, 95% CI [4.000, 6.000]); a clear win"), "{md}");
+        assert!(
+            md.contains("\n## collect: food collected (`food_collected`)\n"),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "| **observation** (winner) | 2 | 5.000 | 5.000 | [4.000, 6.000] | 5.000 | 4.000 | 6.000 |"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains("| ground_truth | 2 | 1.000 | 1.000 | [1.000, 1.000] |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("observation wins collect (mean 5.000, 95% CI [4.000, 6.000]); a clear win"),
+            "{md}"
+        );
     }
 }
