@@ -1,1 +1,61 @@
-//! robobo-sim: crate under construction.
+//! robobo-sim: a deterministic 2D Robobo world on rapier2d, thousands of times faster than real time.
+//!
+//! The robot (a differential drive with the manufacturer's dimensions, 8 IR sensors, a front colour
+//! camera and an optional U-shaped pusher) lives in a walled square arena with seeded static
+//! obstacles, green food blocks, a red pushable block and a green target floor area. Tasks are
+//! declared in RON ([`Task::from_path`]) and run through a Gymnasium-style [`Env`]:
+//! [`Env::reset`] with a seed, [`Env::step`] with an action index, `terminated` (the task's own end)
+//! kept apart from `truncated` (the time limit). Besides the agent's observation, every step fills a
+//! named table of ground-truth signals ([`SIGNAL_NAMES`], the same for every task) for reward
+//! functions, and [`Env::episode_metrics`] gives the task metric, which never depends on a reward.
+//!
+//! An action holds its wheel commands for the task's action duration (default 0.3 s, six rapier steps
+//! of 0.05 s). Same seed and actions give a bit-identical trajectory.
+//!
+//! ```
+//! use robobo_sim::{Env, Task, SIGNAL_NAMES};
+//!
+//! let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/tasks/avoid.ron"))?;
+//! let task = Task::from_ron_str(&src, "avoid.ron")?;
+//! let mut env = Env::new(&task)?;
+//! let first = env.reset(7).to_vec();
+//! assert_eq!(first.len(), env.observation_len());
+//! let forward = env.action_names().iter().position(|&a| a == "forward_left").unwrap_or(0);
+//! let result = env.step(forward)?;
+//! assert!(!result.terminated); // avoid never terminates; it truncates at the time limit
+//! let travelled = env.signals()[SIGNAL_NAMES.iter().position(|&n| n == "distance_travelled").unwrap()];
+//! assert!(travelled > 0.0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+mod check;
+mod env;
+mod error;
+mod geometry;
+mod robot;
+mod sensors;
+mod signals;
+mod task;
+mod vec_env;
+mod world;
+
+pub use check::{CheckReport, check_env};
+pub use env::{Env, EpisodeMetrics, StepResult};
+pub use error::{ErrorKind, SimError};
+pub use robot::{IR_SENSORS, IrPose, ir_intensity, wheel_kinematics};
+pub use sensors::{CameraFeatures, CameraImage, Material};
+pub use signals::{NUM_SIGNALS, SIGNAL_NAMES, signal_index};
+pub use task::{
+    ActionSpec, BlockSpec, CameraSpec, FoodSpec, IrNoise, IrSpec, Layout, Normalise, ObservationPart,
+    ObstacleSpec, PhysicsSpec, StartHeading, TargetSpec, Task, TaskKind,
+};
+pub use vec_env::VecEnv;
+
+/// The robot's published dimensions and sensor model (SI units).
+pub mod robobo {
+    pub use crate::robot::{
+        BODY_BACK, BODY_FRONT, BODY_LENGTH, BODY_WIDTH, CAMERA_X, IR_EXPONENT, IR_GAIN, IR_MIN_DISTANCE,
+        MASS, MAX_SPEED, PUSHER_INNER_WIDTH, PUSHER_LENGTH, PUSHER_THICKNESS, TRACK, WHEEL_RADIUS,
+    };
+}

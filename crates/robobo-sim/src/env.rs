@@ -1,0 +1,430 @@
+//! The Gymnasium-style environment: `reset(seed)`, `step(action)`, observation, signals, metrics.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{ErrorKind, SimError};
+use crate::geometry::{Vec2, wrap_angle};
+use crate::robot;
+use crate::sensors::{CameraFeatures, CameraImage, SceneItem, gather_scene, ir_readings};
+use crate::signals::{NUM_SIGNALS, SIGNAL_NAMES, idx};
+use crate::task::{IrNoise, Layout, ObservationPart, Task, TaskKind};
+use crate::world::{World, draw_layout};
+
+/// What one [`Env::step`] reports; the observation and signals are read from the env.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepResult {
+    /// The task's own end: all food collected (collect) or the block delivered (push_home).
+    /// Avoid never terminates.
+    pub terminated: bool,
+    /// The time limit was reached without the task ending (bootstrap from the next state).
+    pub truncated: bool,
+}
+
+impl StepResult {
+    /// Whether the episode is over either way.
+    pub fn done(self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// The task metrics of the current episode, independent of any reward.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeMetrics {
+    /// Agent steps taken.
+    pub steps: u32,
+    /// Agent steps during which the robot touched a wall or obstacle.
+    pub collisions: u32,
+    /// Path length of the axle midpoint (m).
+    pub distance_travelled: f64,
+    /// Path length over agent steps without contact (m).
+    pub distance_without_collision: f64,
+    /// Food blocks collected.
+    pub food_collected: u32,
+    /// Whether the block lies in the target area now.
+    pub delivered: bool,
+    /// The first step at which the block lay in the target area.
+    pub steps_to_deliver: Option<u32>,
+    /// The task kind's primary metric: avoid = `distance_without_collision` (m), collect =
+    /// `food_collected`, push_home = `delivered` (0/1). Name and unit: [`TaskKind::primary_metric`].
+    pub primary: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Drive {
+    left: f64,
+    right: f64,
+    forward: f32,
+    turn: f32,
+}
+
+/// One simulated Robobo in one task.
+pub struct Env {
+    task: Task,
+    drives: Vec<Drive>,
+    world: World,
+    scene: Vec<SceneItem>,
+    camera: CameraImage,
+    features: CameraFeatures,
+    ir: [f64; 8],
+    observation: Vec<f32>,
+    signals: [f64; NUM_SIGNALS],
+    noise: ChaCha8Rng,
+    done: bool,
+    last_action: Option<usize>,
+    metrics: EpisodeMetrics,
+    diagonal: f64,
+}
+
+impl Env {
+    /// An environment for `task`, already reset with seed 0.
+    pub fn new(task: &Task) -> Result<Env, SimError> {
+        let drives = task
+            .actions
+            .iter()
+            .map(|a| {
+                let (forward, turn) = robot::wheel_kinematics(a.left, a.right);
+                Drive {
+                    left: a.left,
+                    right: a.right,
+                    forward: forward as f32,
+                    turn: turn as f32,
+                }
+            })
+            .collect();
+        let mut layout_rng = ChaCha8Rng::seed_from_u64(0);
+        let mut episode_rng = ChaCha8Rng::seed_from_u64(0);
+        let world = World::build(task, draw_layout(task, &mut layout_rng, &mut episode_rng));
+        let mut env = Env {
+            task: task.clone(),
+            drives,
+            world,
+            scene: Vec::new(),
+            camera: CameraImage::new(&task.camera),
+            features: CameraFeatures::default(),
+            ir: [0.0; 8],
+            observation: vec![0.0; task.observation_len()],
+            signals: [0.0; NUM_SIGNALS],
+            noise: ChaCha8Rng::seed_from_u64(0),
+            done: false,
+            last_action: None,
+            metrics: zero_metrics(),
+            diagonal: task.arena_size * std::f64::consts::SQRT_2,
+        };
+        env.reset(0);
+        Ok(env)
+    }
+
+    /// Starts a new episode from `seed` and returns its first observation. The same seed gives the
+    /// same layout, start and noise, bit for bit.
+    pub fn reset(&mut self, seed: u64) -> &[f32] {
+        // Three independent streams: layout (unless the task fixes it), start heading, IR noise.
+        let mut layout_rng = match self.task.layout {
+            Layout::PerEpisode => ChaCha8Rng::seed_from_u64(seed),
+            Layout::Fixed(s) => ChaCha8Rng::seed_from_u64(s),
+        };
+        let mut episode_rng = ChaCha8Rng::seed_from_u64(seed);
+        episode_rng.set_stream(1);
+        self.noise = ChaCha8Rng::seed_from_u64(seed);
+        self.noise.set_stream(2);
+        self.world = World::build(
+            &self.task,
+            draw_layout(&self.task, &mut layout_rng, &mut episode_rng),
+        );
+        self.done = false;
+        self.last_action = None;
+        self.metrics = zero_metrics();
+        self.metrics.delivered = self.world.delivered();
+        self.sense();
+        self.update_signals(0.0, 0.0, 0.0, false, 0);
+        &self.observation
+    }
+
+    /// Holds action `action`'s wheel speeds for the task's action duration.
+    pub fn step(&mut self, action: usize) -> Result<StepResult, SimError> {
+        let Some(drive) = self.drives.get(action).copied() else {
+            return Err(SimError::new(ErrorKind::ActionOutOfRange {
+                action,
+                num_actions: self.drives.len(),
+            }));
+        };
+        if self.done {
+            return Err(SimError::new(ErrorKind::EpisodeOver));
+        }
+        let (start, start_heading) = self.world.robot_pose();
+        let mut previous = start;
+        let mut path = 0.0f64;
+        let mut collided = false;
+        let mut food_collected = 0;
+        let has_food = !self.world.food.is_empty();
+        for _ in 0..self.task.physics.substeps {
+            collided |= self.world.substep(drive.forward, drive.turn);
+            let (p, _) = self.world.robot_pose();
+            path += f64::from(p.sub(previous).length());
+            previous = p;
+            if has_food {
+                food_collected += self.world.collect_food();
+            }
+        }
+        let (end, end_heading) = self.world.robot_pose();
+        let moved = end.sub(start);
+        let mean_heading = Vec2::from_angle(start_heading).add(Vec2::from_angle(end_heading));
+        let along = if mean_heading.length() > 1e-6 {
+            moved.dot(mean_heading.scale(1.0 / mean_heading.length()))
+        } else {
+            0.0
+        };
+        let speed = f64::from(along) / self.task.physics.action_duration;
+
+        let m = &mut self.metrics;
+        m.steps += 1;
+        m.distance_travelled += path;
+        if collided {
+            m.collisions += 1;
+        } else {
+            m.distance_without_collision += path;
+        }
+        m.food_collected += food_collected;
+        m.delivered = self.world.delivered();
+        if m.delivered && m.steps_to_deliver.is_none() {
+            m.steps_to_deliver = Some(m.steps);
+        }
+        self.last_action = Some(action);
+        let _ = drive;
+        self.sense();
+        self.update_signals(speed, f64::from(moved.length()), path, collided, food_collected);
+
+        let terminated = match self.task.kind {
+            TaskKind::Avoid => false,
+            TaskKind::Collect => self.world.food.iter().all(|f| !f.alive),
+            TaskKind::PushHome => self.metrics.delivered,
+        };
+        let truncated = !terminated && self.metrics.steps >= self.task.time_limit;
+        self.done = terminated || truncated;
+        Ok(StepResult {
+            terminated,
+            truncated,
+        })
+    }
+
+    /// The current observation (after the last step or reset), normalised as the task declares.
+    pub fn observation(&self) -> &[f32] {
+        &self.observation
+    }
+
+    /// The observation's length.
+    pub fn observation_len(&self) -> usize {
+        self.observation.len()
+    }
+
+    /// Per observation value, the closed interval it always lies in.
+    pub fn observation_bounds(&self) -> Vec<(f32, f32)> {
+        let ir_max = f64::from(self.task.ir.rays) * robot::ir_intensity(0.0);
+        let mut bounds = Vec::with_capacity(self.observation.len());
+        for part in &self.task.observation {
+            match *part {
+                ObservationPart::Ir(n) => bounds.extend([(0.0, n.apply(ir_max)); 8]),
+                ObservationPart::Wheels(n) => bounds.extend([(n.apply(-100.0).min(0.0), n.apply(100.0)); 2]),
+                ObservationPart::GreenThirds(n) => bounds.extend([(0.0, n.apply(100.0)); 3]),
+                ObservationPart::RedBottom => bounds.push((0.0, 1.0)),
+            }
+        }
+        bounds
+    }
+
+    /// The number of actions.
+    pub fn num_actions(&self) -> usize {
+        self.drives.len()
+    }
+
+    /// The action names, in index order.
+    pub fn action_names(&self) -> Vec<&str> {
+        self.task.action_names()
+    }
+
+    /// The signal names, the same for every task, in the order of [`Env::signals`].
+    pub fn signal_names(&self) -> &'static [&'static str] {
+        &SIGNAL_NAMES
+    }
+
+    /// The signal values after the last step or reset (see [`crate::SIGNAL_NAMES`] for units).
+    pub fn signals(&self) -> &[f64] {
+        &self.signals
+    }
+
+    /// The current episode's task metrics.
+    pub fn episode_metrics(&self) -> EpisodeMetrics {
+        let mut m = self.metrics;
+        m.primary = match self.task.kind {
+            TaskKind::Avoid => m.distance_without_collision,
+            TaskKind::Collect => f64::from(m.food_collected),
+            TaskKind::PushHome => f64::from(u8::from(m.delivered)),
+        };
+        m
+    }
+
+    /// The task.
+    pub fn task(&self) -> &Task {
+        &self.task
+    }
+
+    /// The camera's current frame.
+    pub fn camera_image(&self) -> &CameraImage {
+        &self.camera
+    }
+
+    /// The camera's current colour features.
+    pub fn camera_features(&self) -> CameraFeatures {
+        self.features
+    }
+
+    /// Whether the episode has ended (a step now is an error until the next reset).
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    pub(crate) fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub(crate) fn scene(&self) -> &[SceneItem] {
+        &self.scene
+    }
+
+    fn sense(&mut self) {
+        gather_scene(&self.world, &mut self.scene);
+        let pose = self.world.robot_pose();
+        ir_readings(
+            &self.task.ir,
+            &self.scene,
+            self.world.half_arena,
+            pose,
+            &mut self.ir,
+        );
+        if let IrNoise::Multiplicative { std } = self.task.ir.noise {
+            for value in &mut self.ir {
+                let u1: f64 = 1.0 - self.noise.random::<f64>();
+                let u2: f64 = self.noise.random::<f64>();
+                let gauss = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                *value *= (1.0 + std * gauss).max(0.0);
+            }
+        }
+        self.camera.render(
+            &self.scene,
+            &self.world,
+            pose,
+            self.task.camera.mount_height as f32,
+            self.task.wall_height as f32,
+        );
+        self.features = self.camera.features();
+
+        let (left, right) = self
+            .last_action
+            .map_or((0.0, 0.0), |a| (self.drives[a].left, self.drives[a].right));
+        let mut i = 0;
+        for part in &self.task.observation {
+            match *part {
+                ObservationPart::Ir(n) => {
+                    for &v in &self.ir {
+                        self.observation[i] = n.apply(v);
+                        i += 1;
+                    }
+                }
+                ObservationPart::Wheels(n) => {
+                    self.observation[i] = n.apply(left);
+                    self.observation[i + 1] = n.apply(right);
+                    i += 2;
+                }
+                ObservationPart::GreenThirds(n) => {
+                    for &g in &self.features.green {
+                        self.observation[i] = n.apply(g);
+                        i += 1;
+                    }
+                }
+                ObservationPart::RedBottom => {
+                    self.observation[i] = f32::from(u8::from(self.features.red_bottom));
+                    i += 1;
+                }
+            }
+        }
+    }
+
+    fn update_signals(&mut self, speed: f64, displacement: f64, _path: f64, collided: bool, food: u32) {
+        let (p, heading) = self.world.robot_pose();
+        let (px, py) = (f64::from(p.x), f64::from(p.y));
+        let heading = wrap_angle(f64::from(heading));
+        let polar = |x: f64, y: f64| {
+            let (dx, dy) = (x - px, y - py);
+            ((dx * dx + dy * dy).sqrt(), wrap_angle(dy.atan2(dx) - heading))
+        };
+        let s = &mut self.signals;
+        s[idx::IR..idx::IR + 8].copy_from_slice(&self.ir);
+        let (left, right) = self
+            .last_action
+            .map_or((0.0, 0.0), |a| (self.drives[a].left, self.drives[a].right));
+        s[idx::WHEEL_LEFT] = left;
+        s[idx::WHEEL_RIGHT] = right;
+        s[idx::ACTION] = self.last_action.map_or(-1.0, |a| a as f64);
+        s[idx::GREEN..idx::GREEN + 3].copy_from_slice(&self.features.green);
+        s[idx::RED..idx::RED + 3].copy_from_slice(&self.features.red);
+        s[idx::RED_BOTTOM] = f64::from(u8::from(self.features.red_bottom));
+        s[idx::GREEN_BOTTOM] = self.features.green_bottom;
+        s[idx::X] = px;
+        s[idx::Y] = py;
+        s[idx::HEADING] = heading;
+        s[idx::SPEED] = speed;
+        s[idx::DISPLACEMENT] = displacement;
+        s[idx::DISTANCE_TRAVELLED] = self.metrics.distance_travelled;
+        s[idx::COLLIDED] = f64::from(u8::from(collided));
+        s[idx::COLLISIONS] = f64::from(self.metrics.collisions);
+
+        let nearest = self
+            .world
+            .food
+            .iter()
+            .filter(|f| f.alive)
+            .map(|f| polar(f64::from(f.solid.obb.centre.x), f64::from(f.solid.obb.centre.y)))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let (fd, fb) = nearest.unwrap_or((self.diagonal, 0.0));
+        s[idx::FOOD_DISTANCE] = fd;
+        s[idx::FOOD_BEARING] = fb;
+        s[idx::FOOD_COLLECTED] = f64::from(food);
+        s[idx::FOOD_TOTAL] = f64::from(self.metrics.food_collected);
+        s[idx::FOOD_REMAINING] = self.world.food.iter().filter(|f| f.alive).count() as f64;
+
+        let block = self
+            .world
+            .block_pose()
+            .map(|(c, _)| (f64::from(c.x), f64::from(c.y)));
+        let target = self
+            .world
+            .target
+            .map(|t| (f64::from(t.centre.x), f64::from(t.centre.y)));
+        let (bd, bb) = block.map_or((self.diagonal, 0.0), |(x, y)| polar(x, y));
+        s[idx::BLOCK_DISTANCE] = bd;
+        s[idx::BLOCK_BEARING] = bb;
+        s[idx::BLOCK_IN_PUSHER] = f64::from(u8::from(self.world.block_in_pusher()));
+        s[idx::BLOCK_TARGET_DISTANCE] = match (block, target) {
+            (Some((bx, by)), Some((tx, ty))) => ((bx - tx).powi(2) + (by - ty).powi(2)).sqrt(),
+            _ => self.diagonal,
+        };
+        let (td, tb) = target.map_or((self.diagonal, 0.0), |(x, y)| polar(x, y));
+        s[idx::TARGET_DISTANCE] = td;
+        s[idx::TARGET_BEARING] = tb;
+        s[idx::DELIVERED] = f64::from(u8::from(self.metrics.delivered));
+        s[idx::STEP] = f64::from(self.metrics.steps);
+    }
+}
+
+fn zero_metrics() -> EpisodeMetrics {
+    EpisodeMetrics {
+        steps: 0,
+        collisions: 0,
+        distance_travelled: 0.0,
+        distance_without_collision: 0.0,
+        food_collected: 0,
+        delivered: false,
+        steps_to_deliver: None,
+        primary: 0.0,
+    }
+}

@@ -1,0 +1,339 @@
+//! The IR sensors and the colour camera, cast against the world's boxes.
+
+use crate::geometry::{Obb, Vec2, arena_exit};
+use crate::robot;
+use crate::task::{CameraSpec, IrSpec};
+use crate::world::World;
+
+/// What a camera pixel sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Material {
+    /// Above the walls.
+    Sky = 0,
+    /// The grey floor.
+    Floor = 1,
+    /// The green target floor area.
+    Target = 2,
+    /// A wall.
+    Wall = 3,
+    /// A static obstacle.
+    Obstacle = 4,
+    /// A green food block.
+    Food = 5,
+    /// The red block.
+    Block = 6,
+}
+
+impl Material {
+    /// The colour a pixel of this material shows (before distance shading).
+    pub fn rgb(self) -> [u8; 3] {
+        match self {
+            Material::Sky => [40, 44, 52],
+            Material::Floor => [185, 185, 180],
+            Material::Target => [60, 170, 70],
+            Material::Wall => [120, 110, 100],
+            Material::Obstacle => [70, 80, 150],
+            Material::Food => [30, 200, 40],
+            Material::Block => [210, 40, 30],
+        }
+    }
+
+    /// Green to the camera's colour mask (food and the target area).
+    pub fn is_green(self) -> bool {
+        matches!(self, Material::Food | Material::Target)
+    }
+
+    /// Red to the camera's colour mask (the block).
+    pub fn is_red(self) -> bool {
+        self == Material::Block
+    }
+
+    fn from_u8(m: u8) -> Material {
+        match m {
+            1 => Material::Floor,
+            2 => Material::Target,
+            3 => Material::Wall,
+            4 => Material::Obstacle,
+            5 => Material::Food,
+            6 => Material::Block,
+            _ => Material::Sky,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SceneItem {
+    pub obb: Obb,
+    pub height: f32,
+    pub material: Material,
+}
+
+/// The boxes the sensors see this step (obstacles, remaining food, the block).
+pub(crate) fn gather_scene(world: &World, scene: &mut Vec<SceneItem>) {
+    scene.clear();
+    scene.extend(world.obstacles.iter().map(|o| SceneItem {
+        obb: o.obb,
+        height: o.height,
+        material: Material::Obstacle,
+    }));
+    scene.extend(world.food.iter().filter(|f| f.alive).map(|f| SceneItem {
+        obb: f.solid.obb,
+        height: f.solid.height,
+        material: Material::Food,
+    }));
+    if let Some(b) = world.block_solid() {
+        scene.push(SceneItem {
+            obb: b.obb,
+            height: b.height,
+            material: Material::Block,
+        });
+    }
+}
+
+/// Distance from `origin` along unit `dir` to the first wall or box.
+pub(crate) fn ray_distance(scene: &[SceneItem], half_arena: f32, origin: Vec2, dir: Vec2) -> f32 {
+    let mut best = arena_exit(origin, dir, half_arena);
+    for item in scene {
+        if let Some((t0, _)) = item.obb.ray_interval(origin, dir)
+            && t0 < best
+        {
+            best = t0;
+        }
+    }
+    best
+}
+
+/// The 8 noise-free IR readings in Robobo's order: per sensor the sum over its rays of
+/// `0.1288 * d^-1.7887` for rays that hit within `range`.
+pub(crate) fn ir_readings(
+    spec: &IrSpec,
+    scene: &[SceneItem],
+    half_arena: f32,
+    pose: (Vec2, f32),
+    out: &mut [f64; 8],
+) {
+    let (p, heading) = pose;
+    let axis = Vec2::from_angle(heading);
+    let fan = (spec.fan_deg as f32).to_radians();
+    let n = spec.rays.max(1);
+    for (value, sensor) in out.iter_mut().zip(robot::IR_SENSORS.iter()) {
+        let origin = p
+            .add(axis.scale(sensor.x as f32))
+            .add(axis.perp().scale(sensor.y as f32));
+        let centre = heading + (sensor.heading_deg as f32).to_radians();
+        let mut sum = 0.0;
+        for k in 0..n {
+            let offset = if n == 1 {
+                0.0
+            } else {
+                fan * (k as f32 / (n - 1) as f32 - 0.5)
+            };
+            let d = ray_distance(scene, half_arena, origin, Vec2::from_angle(centre + offset));
+            if f64::from(d) <= spec.range {
+                sum += robot::ir_intensity(f64::from(d));
+            }
+        }
+        *value = sum;
+    }
+}
+
+/// One camera frame: the material and horizontal distance each pixel sees, row-major from the top left.
+#[derive(Debug, Clone)]
+pub struct CameraImage {
+    width: usize,
+    height: usize,
+    materials: Vec<u8>,
+    depth: Vec<f32>,
+    /// Per row: tangent of the ray's elevation. Per column: the ray's angle relative to the heading.
+    row_tan: Vec<f32>,
+    column_angle: Vec<f32>,
+    hits: Vec<(f32, f32, f32, Material)>,
+}
+
+/// The camera's colour features.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CameraFeatures {
+    /// Green fraction (0..100) in the left, centre and right vertical thirds.
+    pub green: [f64; 3],
+    /// Red fraction (0..100) in the left, centre and right vertical thirds.
+    pub red: [f64; 3],
+    /// Green fraction (0..100) of the bottom third.
+    pub green_bottom: f64,
+    /// Whether any pixel of the bottom third is red.
+    pub red_bottom: bool,
+}
+
+impl CameraImage {
+    pub(crate) fn new(spec: &CameraSpec) -> Self {
+        let (w, h) = (spec.width as usize, spec.height as usize);
+        let half_h = (spec.hfov_deg.to_radians() / 2.0).tan();
+        let half_v = half_h * h as f64 / w as f64;
+        let tilt = spec.tilt_deg.to_radians();
+        let row_tan = (0..h)
+            .map(|r| {
+                let ndc = 1.0 - 2.0 * (r as f64 + 0.5) / h as f64;
+                (tilt + (ndc * half_v).atan()).tan() as f32
+            })
+            .collect();
+        let pan = spec.pan_deg.to_radians();
+        let column_angle = (0..w)
+            .map(|c| {
+                let ndc = 1.0 - 2.0 * (c as f64 + 0.5) / w as f64;
+                (pan + (ndc * half_h).atan()) as f32
+            })
+            .collect();
+        Self {
+            width: w,
+            height: h,
+            materials: vec![0; w * h],
+            depth: vec![0.0; w * h],
+            row_tan,
+            column_angle,
+            hits: Vec::new(),
+        }
+    }
+
+    /// Width (px).
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height (px).
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// What pixel (`column`, `row`) sees; `Sky` outside the image.
+    pub fn material(&self, column: usize, row: usize) -> Material {
+        if column >= self.width || row >= self.height {
+            return Material::Sky;
+        }
+        Material::from_u8(self.materials[row * self.width + column])
+    }
+
+    /// The pixel's colour, shaded by distance.
+    pub fn rgb(&self, column: usize, row: usize) -> [u8; 3] {
+        let m = self.material(column, row);
+        if m == Material::Sky {
+            return m.rgb();
+        }
+        let d = self.depth[row * self.width + column];
+        let shade = 1.0 / (1.0 + 0.35 * d);
+        m.rgb().map(|c| (f32::from(c) * (0.35 + 0.65 * shade)) as u8)
+    }
+
+    /// Renders the frame from `pose` with the lens at `mount_height`.
+    pub(crate) fn render(
+        &mut self,
+        scene: &[SceneItem],
+        world: &World,
+        pose: (Vec2, f32),
+        mount_height: f32,
+        wall_height: f32,
+    ) {
+        let (p, heading) = pose;
+        let lens = p.add(Vec2::from_angle(heading).scale(robot::CAMERA_X as f32));
+        let target = world.target;
+        for c in 0..self.width {
+            let dir = Vec2::from_angle(heading + self.column_angle[c]);
+            let t_wall = arena_exit(lens, dir, world.half_arena);
+            self.hits.clear();
+            for item in scene {
+                if let Some((t0, t1)) = item.obb.ray_interval(lens, dir)
+                    && t0 < t_wall
+                {
+                    self.hits.push((t0, t1, item.height, item.material));
+                }
+            }
+            self.hits.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for r in 0..self.height {
+                let tan = self.row_tan[r];
+                let t_floor = if tan < 0.0 {
+                    mount_height / -tan
+                } else {
+                    f32::INFINITY
+                };
+                let mut seen = None;
+                for &(t0, t1, h, m) in &self.hits {
+                    if t_floor < t0 {
+                        break;
+                    }
+                    let z0 = mount_height + t0 * tan;
+                    let z1 = mount_height + t1 * tan;
+                    if z0 <= h {
+                        seen = Some((m, t0));
+                        break;
+                    }
+                    if tan < 0.0 && z1 <= h {
+                        seen = Some((m, (mount_height - h) / -tan));
+                        break;
+                    }
+                }
+                let (m, d) = seen.unwrap_or_else(|| {
+                    if t_floor < t_wall {
+                        let point = lens.add(dir.scale(t_floor));
+                        let m = if target.is_some_and(|t| t.contains(point)) {
+                            Material::Target
+                        } else {
+                            Material::Floor
+                        };
+                        (m, t_floor)
+                    } else if mount_height + t_wall * tan <= wall_height {
+                        (Material::Wall, t_wall)
+                    } else {
+                        (Material::Sky, f32::INFINITY)
+                    }
+                });
+                let i = r * self.width + c;
+                self.materials[i] = m as u8;
+                self.depth[i] = d;
+            }
+        }
+    }
+
+    /// The colour features of the current frame.
+    pub fn features(&self) -> CameraFeatures {
+        let (w, h) = (self.width, self.height);
+        let mut green = [0usize; 3];
+        let mut red = [0usize; 3];
+        let mut third_columns = [0usize; 3];
+        for c in 0..w {
+            third_columns[c * 3 / w] += 1;
+        }
+        let bottom_start = (2 * h).div_ceil(3);
+        let mut green_bottom = 0usize;
+        let mut red_bottom = false;
+        for r in 0..h {
+            let row = &self.materials[r * w..(r + 1) * w];
+            for (c, &m) in row.iter().enumerate() {
+                let m = Material::from_u8(m);
+                let third = c * 3 / w;
+                if m.is_green() {
+                    green[third] += 1;
+                    if r >= bottom_start {
+                        green_bottom += 1;
+                    }
+                } else if m.is_red() {
+                    red[third] += 1;
+                    if r >= bottom_start {
+                        red_bottom = true;
+                    }
+                }
+            }
+        }
+        let pct = |count: usize, of: usize| {
+            if of == 0 {
+                0.0
+            } else {
+                100.0 * count as f64 / of as f64
+            }
+        };
+        CameraFeatures {
+            green: [0, 1, 2].map(|i| pct(green[i], third_columns[i] * h)),
+            red: [0, 1, 2].map(|i| pct(red[i], third_columns[i] * h)),
+            green_bottom: pct(green_bottom, (h - bottom_start) * w),
+            red_bottom,
+        }
+    }
+}

@@ -1,0 +1,633 @@
+//! Tasks declared in RON: raw serde structs (the file's shape) compiled into a validated [`Task`].
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::{ErrorKind, SimError};
+
+/// Which task a scenario is: decides the task's own end (`terminated`) and its primary metric.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum TaskKind {
+    /// Move without touching walls or obstacles; never terminates, only truncates at the time limit.
+    /// Primary metric: distance travelled without collision (m).
+    Avoid,
+    /// Collect the green food blocks; terminates when all are collected. Primary metric: food collected.
+    Collect,
+    /// Push the red block into the green target area; terminates when it is delivered.
+    /// Primary metric: delivered (0 or 1).
+    PushHome,
+}
+
+impl TaskKind {
+    /// The primary metric's name and unit, e.g. `("distance_without_collision", "m")`.
+    pub fn primary_metric(self) -> (&'static str, &'static str) {
+        match self {
+            TaskKind::Avoid => ("distance_without_collision", "m"),
+            TaskKind::Collect => ("food_collected", "blocks"),
+            TaskKind::PushHome => ("delivered", "0/1"),
+        }
+    }
+}
+
+/// Where obstacles and food are placed from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum Layout {
+    /// A new layout from every episode's seed.
+    PerEpisode,
+    /// The same layout every episode, from this seed (the robot's heading and noise still follow the
+    /// episode seed).
+    Fixed(u64),
+}
+
+/// The robot's start heading.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub enum StartHeading {
+    /// Uniform in [-pi, pi) from the episode seed.
+    Random,
+    /// This heading in degrees (0 = +x, counter-clockwise).
+    Degrees(f64),
+}
+
+/// IR sensor noise.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub enum IrNoise {
+    /// Readings are exact.
+    Off,
+    /// Each reading is multiplied by `max(0, 1 + std * N(0, 1))`, from the episode's noise stream.
+    Multiplicative {
+        /// The standard deviation of the factor.
+        std: f64,
+    },
+}
+
+/// How one observation group is scaled before the agent sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub enum Normalise {
+    /// `value * scale`.
+    Linear(f64),
+    /// `ln(1 + value) * scale` (for IR readings, which span 0 to several hundred).
+    Log1p(f64),
+}
+
+impl Normalise {
+    pub(crate) fn apply(self, value: f64) -> f32 {
+        match self {
+            Normalise::Linear(scale) => (value * scale) as f32,
+            Normalise::Log1p(scale) => (value.ln_1p() * scale) as f32,
+        }
+    }
+
+    fn scale(self) -> f64 {
+        match self {
+            Normalise::Linear(s) | Normalise::Log1p(s) => s,
+        }
+    }
+}
+
+/// One group of observation values, in the order the task file lists them.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub enum ObservationPart {
+    /// The 8 IR readings in Robobo's order (see [`crate::SIGNAL_NAMES`]), normalised.
+    Ir(Normalise),
+    /// The last action's wheel commands (left, right), -100..100, normalised.
+    Wheels(Normalise),
+    /// The camera's green fraction per vertical third (left, centre, right), 0..100, normalised.
+    GreenThirds(Normalise),
+    /// Red present in the bottom third of the camera image: 0 or 1.
+    RedBottom,
+}
+
+impl ObservationPart {
+    /// How many values this part contributes.
+    pub fn len(self) -> usize {
+        match self {
+            ObservationPart::Ir(_) => 8,
+            ObservationPart::Wheels(_) => 2,
+            ObservationPart::GreenThirds(_) => 3,
+            ObservationPart::RedBottom => 1,
+        }
+    }
+}
+
+/// A named pair of wheel commands.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionSpec {
+    /// The action's name, e.g. `forward_left`.
+    pub name: String,
+    /// Left wheel command, -100..100.
+    pub left: f64,
+    /// Right wheel command, -100..100.
+    pub right: f64,
+}
+
+mod raw {
+    //! The file's shape: plain serde structs, every field named, unknown fields rejected.
+    use super::*;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Task {
+        pub name: String,
+        pub kind: TaskKind,
+        pub arena: Arena,
+        #[serde(default)]
+        pub physics: Option<Physics>,
+        pub time_limit: u32,
+        pub layout: Layout,
+        pub start_heading: StartHeading,
+        #[serde(default)]
+        pub obstacles: Option<Obstacles>,
+        #[serde(default)]
+        pub food: Option<Food>,
+        #[serde(default)]
+        pub block: Option<Block>,
+        #[serde(default)]
+        pub target: Option<Target>,
+        pub pusher: bool,
+        pub ir: Ir,
+        pub camera: Camera,
+        pub actions: Vec<ActionSpec>,
+        pub observation: Vec<ObservationPart>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Arena {
+        pub size: f64,
+        pub wall_height: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Physics {
+        pub dt: f64,
+        pub action_duration: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Obstacles {
+        pub count: u32,
+        pub min_size: f64,
+        pub max_size: f64,
+        pub height: f64,
+        pub clear_radius: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Food {
+        pub count: u32,
+        pub size: f64,
+        pub height: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Block {
+        pub size: f64,
+        pub height: f64,
+        pub mass: f64,
+        pub friction: f64,
+        pub floor_damping: f64,
+        pub distance: (f64, f64),
+        pub bearing_deg: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Target {
+        pub size: f64,
+        pub distance_from_block: (f64, f64),
+        pub bearing_deg: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Ir {
+        pub range: f64,
+        pub rays: u32,
+        pub fan_deg: f64,
+        pub noise: IrNoise,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Camera {
+        pub width: u32,
+        pub height: u32,
+        pub hfov_deg: f64,
+        pub pan_deg: f64,
+        pub tilt_deg: f64,
+        pub mount_height: f64,
+    }
+}
+
+/// Physics stepping. Default: `dt` 0.05 s and `action_duration` 0.3 s, i.e. 6 physics steps per agent
+/// step, 12 cm of travel at full speed: one action is a visible move, like the course's
+/// `move(l, r, 300)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhysicsSpec {
+    /// The fixed physics step (s).
+    pub dt: f64,
+    /// How long an action holds its wheel speeds (s); a whole number of `dt`.
+    pub action_duration: f64,
+    /// `action_duration / dt`.
+    pub substeps: u32,
+}
+
+impl Default for PhysicsSpec {
+    fn default() -> Self {
+        Self {
+            dt: 0.05,
+            action_duration: 0.3,
+            substeps: 6,
+        }
+    }
+}
+
+/// Static obstacles: boxes with seeded sizes and orientations, kept out of a circle around the start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleSpec {
+    /// How many.
+    pub count: u32,
+    /// Smallest side (m).
+    pub min_size: f64,
+    /// Largest side (m).
+    pub max_size: f64,
+    /// Height (m), for the camera.
+    pub height: f64,
+    /// No obstacle within this distance of the start (m).
+    pub clear_radius: f64,
+}
+
+/// Green food blocks (square, static until collected).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FoodSpec {
+    /// How many.
+    pub count: u32,
+    /// Side (m).
+    pub size: f64,
+    /// Height (m).
+    pub height: f64,
+}
+
+/// The red pushable block.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockSpec {
+    /// Side (m).
+    pub size: f64,
+    /// Height (m).
+    pub height: f64,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Contact friction coefficient with the robot and walls.
+    pub friction: f64,
+    /// Floor friction as linear and angular velocity damping (1/s).
+    pub floor_damping: f64,
+    /// Distance from the start (m): uniform in this range.
+    pub distance: (f64, f64),
+    /// Bearing from the start heading: uniform in +-this (deg).
+    pub bearing_deg: f64,
+}
+
+/// The green target floor area (square, axis-aligned).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetSpec {
+    /// Side (m).
+    pub size: f64,
+    /// Distance of its centre from the block (m): uniform in this range.
+    pub distance_from_block: (f64, f64),
+    /// Direction from the block, relative to the start-to-block direction: uniform in +-this (deg).
+    pub bearing_deg: f64,
+}
+
+/// The IR sensors' fan of rays and noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IrSpec {
+    /// Longest distance a ray detects (m).
+    pub range: f64,
+    /// Rays per sensor (odd counts include the axis).
+    pub rays: u32,
+    /// Total fan angle (deg); rays are spread evenly across it.
+    pub fan_deg: f64,
+    /// Noise model.
+    pub noise: IrNoise,
+}
+
+/// The front camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraSpec {
+    /// Image width (px).
+    pub width: u32,
+    /// Image height (px).
+    pub height: u32,
+    /// Horizontal field of view (deg); the vertical one follows from the aspect ratio.
+    pub hfov_deg: f64,
+    /// Pan (deg, + = left).
+    pub pan_deg: f64,
+    /// Tilt (deg, - = down).
+    pub tilt_deg: f64,
+    /// Height of the lens above the floor (m).
+    pub mount_height: f64,
+}
+
+/// A validated task: every field in range, ready for [`crate::Env::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// The task's name.
+    pub name: String,
+    /// Where it was loaded from (a path or the origin name given).
+    pub origin: String,
+    /// Which task.
+    pub kind: TaskKind,
+    /// Side of the square arena, inside the walls (m).
+    pub arena_size: f64,
+    /// Wall height (m).
+    pub wall_height: f64,
+    /// Physics stepping.
+    pub physics: PhysicsSpec,
+    /// Agent steps before `truncated`.
+    pub time_limit: u32,
+    /// Layout seeding.
+    pub layout: Layout,
+    /// Start heading.
+    pub start_heading: StartHeading,
+    /// Static obstacles, if any.
+    pub obstacles: Option<ObstacleSpec>,
+    /// Food, if any.
+    pub food: Option<FoodSpec>,
+    /// The pushable block, if any.
+    pub block: Option<BlockSpec>,
+    /// The target area, if any (requires a block).
+    pub target: Option<TargetSpec>,
+    /// Whether the robot carries the U-shaped pusher.
+    pub pusher: bool,
+    /// IR sensors.
+    pub ir: IrSpec,
+    /// Camera.
+    pub camera: CameraSpec,
+    /// The action set.
+    pub actions: Vec<ActionSpec>,
+    /// The observation's parts, in order.
+    pub observation: Vec<ObservationPart>,
+}
+
+impl Task {
+    /// Loads and validates a task file.
+    pub fn from_path(path: impl AsRef<Path>) -> Result<Task, SimError> {
+        let path = path.as_ref();
+        let source = std::fs::read_to_string(path).map_err(|source| {
+            SimError::new(ErrorKind::Io {
+                path: path.to_path_buf(),
+                source,
+            })
+        })?;
+        Task::from_ron_str(&source, &path.display().to_string())
+    }
+
+    /// Parses and validates a task from RON text; `origin_name` names it in errors.
+    pub fn from_ron_str(source: &str, origin_name: &str) -> Result<Task, SimError> {
+        let raw: raw::Task = ron::from_str(source).map_err(|e| {
+            SimError::new(ErrorKind::Parse {
+                origin: origin_name.to_owned(),
+                line: e.span.start.line,
+                column: e.span.start.col,
+                message: e.code.to_string(),
+            })
+        })?;
+        compile(raw, source, origin_name)
+    }
+
+    /// The observation's length.
+    pub fn observation_len(&self) -> usize {
+        self.observation.iter().map(|p| p.len()).sum()
+    }
+
+    /// The action names, in index order.
+    pub fn action_names(&self) -> Vec<&str> {
+        self.actions.iter().map(|a| a.name.as_str()).collect()
+    }
+}
+
+fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError> {
+    let bad = |field: &str, message: String| SimError::invalid(origin, source, field, message);
+    let positive = |field: &str, value: f64| {
+        if value.is_finite() && value > 0.0 {
+            Ok(value)
+        } else {
+            Err(bad(field, format!("must be a positive number (got {value})")))
+        }
+    };
+    let in_range = |field: &str, value: f64, lo: f64, hi: f64| {
+        if value.is_finite() && (lo..=hi).contains(&value) {
+            Ok(value)
+        } else {
+            Err(bad(field, format!("must be in {lo}..={hi} (got {value})")))
+        }
+    };
+
+    if raw.name.trim().is_empty() {
+        return Err(bad("name", "must not be empty".into()));
+    }
+    let arena_size = in_range("arena.size", raw.arena.size, 0.8, 20.0)?;
+    let wall_height = positive("arena.wall_height", raw.arena.wall_height)?;
+    let physics = match raw.physics {
+        None => PhysicsSpec::default(),
+        Some(p) => {
+            let dt = in_range("physics.dt", p.dt, 0.001, 0.1)?;
+            let duration = in_range("physics.action_duration", p.action_duration, dt, 5.0)?;
+            let substeps = (duration / dt).round();
+            if ((substeps * dt) - duration).abs() > 1e-9 * duration.max(1.0) {
+                return Err(bad(
+                    "physics.action_duration",
+                    format!("must be a whole number of physics steps of {dt} s (got {duration})"),
+                ));
+            }
+            PhysicsSpec {
+                dt,
+                action_duration: duration,
+                substeps: substeps as u32,
+            }
+        }
+    };
+    if raw.time_limit == 0 {
+        return Err(bad("time_limit", "must be at least 1 (got 0)".into()));
+    }
+    if let StartHeading::Degrees(d) = raw.start_heading
+        && !d.is_finite()
+    {
+        return Err(bad("start_heading", format!("must be finite (got {d})")));
+    }
+
+    let obstacles = match raw.obstacles {
+        None => None,
+        Some(o) => {
+            let min_size = positive("obstacles.min_size", o.min_size)?;
+            let max_size = in_range(
+                "obstacles.max_size",
+                o.max_size,
+                min_size,
+                crate::world::CELL * 0.7,
+            )?;
+            Some(ObstacleSpec {
+                count: o.count,
+                min_size,
+                max_size,
+                height: positive("obstacles.height", o.height)?,
+                clear_radius: in_range("obstacles.clear_radius", o.clear_radius, 0.2, arena_size / 2.0)?,
+            })
+        }
+    };
+    let food = match raw.food {
+        None => None,
+        Some(f) => Some(FoodSpec {
+            count: f.count,
+            size: in_range("food.size", f.size, 0.01, crate::world::CELL * 0.7)?,
+            height: positive("food.height", f.height)?,
+        }),
+    };
+    let block = match raw.block {
+        None => None,
+        Some(b) => {
+            let (lo, hi) = b.distance;
+            in_range("block.distance", lo, 0.2, arena_size / 2.0)?;
+            in_range("block.distance", hi, lo, arena_size / 2.0)?;
+            Some(BlockSpec {
+                size: in_range("block.size", b.size, 0.02, 0.3)?,
+                height: positive("block.height", b.height)?,
+                mass: positive("block.mass", b.mass)?,
+                friction: in_range("block.friction", b.friction, 0.0, 2.0)?,
+                floor_damping: in_range("block.floor_damping", b.floor_damping, 0.0, 100.0)?,
+                distance: b.distance,
+                bearing_deg: in_range("block.bearing_deg", b.bearing_deg, 0.0, 180.0)?,
+            })
+        }
+    };
+    let target = match raw.target {
+        None => None,
+        Some(t) => {
+            if block.is_none() {
+                return Err(bad("target", "a target area needs a `block` to deliver".into()));
+            }
+            let (lo, hi) = t.distance_from_block;
+            in_range("target.distance_from_block", lo, 0.0, arena_size)?;
+            in_range("target.distance_from_block", hi, lo, arena_size)?;
+            Some(TargetSpec {
+                size: in_range("target.size", t.size, 0.05, arena_size / 2.0)?,
+                distance_from_block: t.distance_from_block,
+                bearing_deg: in_range("target.bearing_deg", t.bearing_deg, 0.0, 180.0)?,
+            })
+        }
+    };
+    match raw.kind {
+        TaskKind::Collect if food.as_ref().is_none_or(|f| f.count == 0) => {
+            return Err(bad("food", "a Collect task needs `food` with count >= 1".into()));
+        }
+        TaskKind::PushHome if target.is_none() => {
+            return Err(bad(
+                "target",
+                "a PushHome task needs a `block` and a `target`".into(),
+            ));
+        }
+        _ => {}
+    }
+    // Obstacles and food share the placement grid's free cells.
+    let cells = crate::world::free_cell_count(arena_size, obstacles.map_or(0.35, |o| o.clear_radius));
+    let wanted = obstacles.map_or(0, |o| o.count) + food.map_or(0, |f| f.count);
+    if wanted as usize > cells.saturating_sub(6) {
+        let field = if food.is_some() {
+            "food.count"
+        } else {
+            "obstacles.count"
+        };
+        return Err(bad(
+            field,
+            format!(
+                "{wanted} obstacles and food do not fit: the arena has {} free placement cells \
+                 ({} m each, a few kept free for the block and target)",
+                cells.saturating_sub(6),
+                crate::world::CELL
+            ),
+        ));
+    }
+
+    let ir = IrSpec {
+        range: in_range("ir.range", raw.ir.range, 0.02, 1.0)?,
+        rays: in_range("ir.rays", f64::from(raw.ir.rays), 1.0, 15.0)? as u32,
+        fan_deg: in_range("ir.fan_deg", raw.ir.fan_deg, 0.0, 90.0)?,
+        noise: match raw.ir.noise {
+            IrNoise::Multiplicative { std } => IrNoise::Multiplicative {
+                std: in_range("ir.noise.std", std, 0.0, 1.0)?,
+            },
+            IrNoise::Off => IrNoise::Off,
+        },
+    };
+    let camera = CameraSpec {
+        width: in_range("camera.width", f64::from(raw.camera.width), 3.0, 512.0)? as u32,
+        height: in_range("camera.height", f64::from(raw.camera.height), 3.0, 512.0)? as u32,
+        hfov_deg: in_range("camera.hfov_deg", raw.camera.hfov_deg, 10.0, 150.0)?,
+        pan_deg: in_range("camera.pan_deg", raw.camera.pan_deg, -180.0, 180.0)?,
+        tilt_deg: in_range("camera.tilt_deg", raw.camera.tilt_deg, -80.0, 45.0)?,
+        mount_height: in_range("camera.mount_height", raw.camera.mount_height, 0.02, 1.0)?,
+    };
+    if raw.actions.is_empty() {
+        return Err(bad("actions", "must list at least one action".into()));
+    }
+    for (i, action) in raw.actions.iter().enumerate() {
+        let field = format!("actions[{i}]");
+        in_range(&format!("{field}.left"), action.left, -100.0, 100.0)?;
+        in_range(&format!("{field}.right"), action.right, -100.0, 100.0)?;
+        if action.name.trim().is_empty() {
+            return Err(bad(&format!("{field}.name"), "must not be empty".into()));
+        }
+        if raw.actions[..i].iter().any(|a| a.name == action.name) {
+            return Err(bad(
+                &format!("{field}.name"),
+                format!("duplicate action name {:?}", action.name),
+            ));
+        }
+    }
+    if raw.observation.is_empty() {
+        return Err(bad("observation", "must list at least one part".into()));
+    }
+    for (i, part) in raw.observation.iter().enumerate() {
+        let norm = match part {
+            ObservationPart::Ir(n) | ObservationPart::Wheels(n) | ObservationPart::GreenThirds(n) => Some(*n),
+            ObservationPart::RedBottom => None,
+        };
+        if let Some(n) = norm
+            && !(n.scale().is_finite() && n.scale() > 0.0)
+        {
+            return Err(bad(
+                "observation",
+                format!(
+                    "part {i}: the normalisation scale must be positive (got {})",
+                    n.scale()
+                ),
+            ));
+        }
+    }
+    Ok(Task {
+        name: raw.name,
+        origin: origin.to_owned(),
+        kind: raw.kind,
+        arena_size,
+        wall_height,
+        physics,
+        time_limit: raw.time_limit,
+        layout: raw.layout,
+        start_heading: raw.start_heading,
+        obstacles,
+        food,
+        block,
+        target,
+        pusher: raw.pusher,
+        ir,
+        camera,
+        actions: raw.actions,
+        observation: raw.observation,
+    })
+}

@@ -1,0 +1,423 @@
+//! The physical world on rapier2d: walls, seeded obstacles, food, the pushable block, the target area
+//! and the differential-drive robot; plus the seeded layout.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rapier2d::prelude::{
+    ColliderBuilder, ColliderHandle, IntegrationParameters, MassProperties, PhysicsWorld, RigidBodyBuilder,
+    RigidBodyHandle, Vector,
+};
+
+use crate::geometry::{Obb, Vec2};
+use crate::robot;
+use crate::task::{StartHeading, Task};
+
+/// Side of a placement cell for obstacles and food (m).
+pub(crate) const CELL: f64 = 0.25;
+
+const WALL_THICKNESS: f32 = 0.2;
+const USER_WALL: u128 = 1;
+const USER_OBSTACLE: u128 = 2;
+const USER_BLOCK: u128 = 3;
+
+/// A static box the sensors see.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Solid {
+    pub obb: Obb,
+    pub height: f32,
+}
+
+/// A food block and whether it is still there.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FoodItem {
+    pub solid: Solid,
+    pub alive: bool,
+}
+
+/// The world's state, rebuilt on every reset.
+pub(crate) struct World {
+    physics: PhysicsWorld,
+    robot: RigidBodyHandle,
+    robot_colliders: Vec<ColliderHandle>,
+    block: Option<RigidBodyHandle>,
+    pub block_half: f32,
+    pub block_height: f32,
+    pub half_arena: f32,
+    pub obstacles: Vec<Solid>,
+    pub food: Vec<FoodItem>,
+    /// The target area (axis-aligned).
+    pub target: Option<Obb>,
+    pub pusher: bool,
+}
+
+/// The number of placement cells outside the start's clear circle.
+pub(crate) fn free_cell_count(arena_size: f64, clear_radius: f64) -> usize {
+    cell_centres(arena_size)
+        .into_iter()
+        .filter(|c| f64::from(c.length()) > clear_radius + 0.5 * CELL)
+        .count()
+}
+
+fn cells_per_side(arena_size: f64) -> usize {
+    ((arena_size / CELL).floor() as usize).max(1)
+}
+
+fn cell_centres(arena_size: f64) -> Vec<Vec2> {
+    let n = cells_per_side(arena_size);
+    let side = arena_size / n as f64;
+    let mut centres = Vec::with_capacity(n * n);
+    for j in 0..n {
+        for i in 0..n {
+            let x = -arena_size / 2.0 + (i as f64 + 0.5) * side;
+            let y = -arena_size / 2.0 + (j as f64 + 0.5) * side;
+            centres.push(Vec2::new(x as f32, y as f32));
+        }
+    }
+    centres
+}
+
+fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    if hi > lo { rng.random_range(lo..hi) } else { lo }
+}
+
+/// Where the robot, block and target start, before building the physics.
+pub(crate) struct Layout {
+    pub heading: f64,
+    pub block: Option<Vec2>,
+    pub block_angle: f32,
+    pub target: Option<Obb>,
+    pub obstacles: Vec<Solid>,
+    pub food: Vec<Solid>,
+}
+
+/// Draws a layout: the heading from `episode_rng`, everything else from `layout_rng`.
+pub(crate) fn draw_layout(task: &Task, layout_rng: &mut ChaCha8Rng, episode_rng: &mut ChaCha8Rng) -> Layout {
+    let heading = match task.start_heading {
+        StartHeading::Random => uniform(episode_rng, -std::f64::consts::PI, std::f64::consts::PI),
+        StartHeading::Degrees(d) => d.to_radians(),
+    };
+    let half = task.arena_size / 2.0;
+    let mut block = None;
+    let mut block_angle = 0.0;
+    let mut target = None;
+    if let Some(spec) = task.block {
+        let d = uniform(layout_rng, spec.distance.0, spec.distance.1);
+        let b = heading + uniform(layout_rng, -spec.bearing_deg, spec.bearing_deg).to_radians();
+        let margin = half - 0.15;
+        let p = Vec2::new(
+            (d * b.cos()).clamp(-margin, margin) as f32,
+            (d * b.sin()).clamp(-margin, margin) as f32,
+        );
+        block_angle = uniform(layout_rng, -0.3, 0.3) as f32 + heading as f32;
+        block = Some(p);
+        if let Some(t) = task.target {
+            let d = uniform(layout_rng, t.distance_from_block.0, t.distance_from_block.1);
+            let dir = f64::from(p.y).atan2(f64::from(p.x))
+                + uniform(layout_rng, -t.bearing_deg, t.bearing_deg).to_radians();
+            let margin = half - t.size / 2.0 - 0.02;
+            let c = Vec2::new(
+                (f64::from(p.x) + d * dir.cos()).clamp(-margin, margin) as f32,
+                (f64::from(p.y) + d * dir.sin()).clamp(-margin, margin) as f32,
+            );
+            let h = (t.size / 2.0) as f32;
+            target = Some(Obb::new(c, 0.0, Vec2::new(h, h)));
+        }
+    }
+
+    // Obstacles and food take distinct free cells, in a seeded order.
+    let clear = task.obstacles.map_or(0.35, |o| o.clear_radius);
+    let side = task.arena_size / cells_per_side(task.arena_size) as f64;
+    let mut cells: Vec<Vec2> = cell_centres(task.arena_size)
+        .into_iter()
+        .filter(|c| f64::from(c.length()) > clear + 0.5 * CELL)
+        .filter(|c| block.is_none_or(|b| f64::from(c.sub(b).length()) > 0.75 * side + 0.1))
+        .filter(|c| {
+            target.is_none_or(|t| {
+                let l = t.to_local(*c);
+                f64::from(l.x.abs() - t.half.x) > 0.5 * side || f64::from(l.y.abs() - t.half.y) > 0.5 * side
+            })
+        })
+        .collect();
+    for i in (1..cells.len()).rev() {
+        let j = layout_rng.random_range(0..=i);
+        cells.swap(i, j);
+    }
+    let mut free = cells.into_iter();
+    let mut place = |size_x: f64, size_y: f64, height: f64, rng: &mut ChaCha8Rng| {
+        let c = free.next()?;
+        let angle = uniform(rng, 0.0, std::f64::consts::FRAC_PI_2);
+        let diag = (size_x * size_x + size_y * size_y).sqrt();
+        let slack = ((side - diag) / 2.0).max(0.0);
+        let centre = Vec2::new(
+            c.x + uniform(rng, -slack, slack) as f32,
+            c.y + uniform(rng, -slack, slack) as f32,
+        );
+        Some(Solid {
+            obb: Obb::new(
+                centre,
+                angle as f32,
+                Vec2::new((size_x / 2.0) as f32, (size_y / 2.0) as f32),
+            ),
+            height: height as f32,
+        })
+    };
+    let mut obstacles = Vec::new();
+    if let Some(o) = task.obstacles {
+        for _ in 0..o.count {
+            let sx = uniform(layout_rng, o.min_size, o.max_size);
+            let sy = uniform(layout_rng, o.min_size, o.max_size);
+            obstacles.extend(place(sx, sy, o.height, layout_rng));
+        }
+    }
+    let mut food = Vec::new();
+    if let Some(f) = task.food {
+        for _ in 0..f.count {
+            food.extend(place(f.size, f.size, f.height, layout_rng));
+        }
+    }
+    Layout {
+        heading,
+        block,
+        block_angle,
+        target,
+        obstacles,
+        food,
+    }
+}
+
+fn v(p: Vec2) -> Vector {
+    Vector::new(p.x, p.y)
+}
+
+impl World {
+    /// Builds the rapier world for `layout`.
+    pub fn build(task: &Task, layout: Layout) -> World {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::ZERO;
+        physics.integration_parameters = IntegrationParameters {
+            dt: task.physics.dt as f32,
+            ..IntegrationParameters::default()
+        };
+        let half = (task.arena_size / 2.0) as f32;
+
+        // Walls: four thick fixed boxes just outside the arena.
+        let t = WALL_THICKNESS / 2.0;
+        for (x, y, hx, hy) in [
+            (0.0, half + t, half + 2.0 * t, t),
+            (0.0, -half - t, half + 2.0 * t, t),
+            (half + t, 0.0, t, half + 2.0 * t),
+            (-half - t, 0.0, t, half + 2.0 * t),
+        ] {
+            physics.colliders.insert(
+                ColliderBuilder::cuboid(hx, hy)
+                    .translation(Vector::new(x, y))
+                    .friction(0.3)
+                    .user_data(USER_WALL),
+            );
+        }
+        for o in &layout.obstacles {
+            physics.colliders.insert(
+                ColliderBuilder::cuboid(o.obb.half.x, o.obb.half.y)
+                    .translation(v(o.obb.centre))
+                    .rotation(o.obb.axis.y.atan2(o.obb.axis.x))
+                    .friction(0.3)
+                    .user_data(USER_OBSTACLE),
+            );
+        }
+
+        // The robot: origin at the axle midpoint, centre of mass at the body's centre.
+        let body_centre = ((robot::BODY_FRONT - robot::BODY_BACK) / 2.0) as f32;
+        let (l, w) = (robot::BODY_LENGTH as f32, robot::BODY_WIDTH as f32);
+        let inertia = robot::MASS as f32 * (l * l + w * w) / 12.0;
+        let robot_body = physics.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::ZERO)
+                .rotation(layout.heading as f32)
+                .additional_mass_properties(MassProperties::new(
+                    Vector::new(body_centre, 0.0),
+                    robot::MASS as f32,
+                    inertia,
+                ))
+                .can_sleep(false),
+        );
+        let mut robot_colliders = vec![
+            physics.insert_collider(
+                ColliderBuilder::cuboid(l / 2.0, w / 2.0)
+                    .translation(Vector::new(body_centre, 0.0))
+                    .density(0.0)
+                    .friction(0.5),
+                Some(robot_body),
+            ),
+        ];
+        if task.pusher {
+            let th = robot::PUSHER_THICKNESS as f32;
+            let len = robot::PUSHER_LENGTH as f32;
+            let x = robot::BODY_FRONT as f32 + len / 2.0;
+            let y = (robot::PUSHER_INNER_WIDTH as f32 + th) / 2.0;
+            for side in [1.0f32, -1.0] {
+                robot_colliders.push(
+                    physics.insert_collider(
+                        ColliderBuilder::cuboid(len / 2.0, th / 2.0)
+                            .translation(Vector::new(x, side * y))
+                            .density(0.0)
+                            .friction(0.5),
+                        Some(robot_body),
+                    ),
+                );
+            }
+        }
+
+        let mut block = None;
+        let mut block_half = 0.0;
+        let mut block_height = 0.0;
+        if let (Some(spec), Some(p)) = (task.block, layout.block) {
+            let h = (spec.size / 2.0) as f32;
+            let (body, _) = physics.insert(
+                RigidBodyBuilder::dynamic()
+                    .translation(v(p))
+                    .rotation(layout.block_angle)
+                    .linear_damping(spec.floor_damping as f32)
+                    .angular_damping(spec.floor_damping as f32),
+                ColliderBuilder::cuboid(h, h)
+                    .density((spec.mass / (spec.size * spec.size)) as f32)
+                    .friction(spec.friction as f32)
+                    .user_data(USER_BLOCK),
+            );
+            block = Some(body);
+            block_half = h;
+            block_height = spec.height as f32;
+        }
+
+        World {
+            physics,
+            robot: robot_body,
+            robot_colliders,
+            block,
+            block_half,
+            block_height,
+            half_arena: half,
+            obstacles: layout.obstacles,
+            food: layout
+                .food
+                .into_iter()
+                .map(|solid| FoodItem { solid, alive: true })
+                .collect(),
+            target: layout.target,
+            pusher: task.pusher,
+        }
+    }
+
+    /// The robot's axle midpoint and heading.
+    pub fn robot_pose(&self) -> (Vec2, f32) {
+        let body = &self.physics.bodies[self.robot];
+        let t = body.translation();
+        (Vec2::new(t.x, t.y), body.rotation().angle())
+    }
+
+    /// The block's centre and angle, if there is one.
+    pub fn block_pose(&self) -> Option<(Vec2, f32)> {
+        self.block.map(|h| {
+            let body = &self.physics.bodies[h];
+            let t = body.translation();
+            (Vec2::new(t.x, t.y), body.rotation().angle())
+        })
+    }
+
+    /// The block as a sensor solid.
+    pub fn block_solid(&self) -> Option<Solid> {
+        self.block_pose().map(|(c, a)| Solid {
+            obb: Obb::new(c, a, Vec2::new(self.block_half, self.block_half)),
+            height: self.block_height,
+        })
+    }
+
+    /// One physics step with the wheel commands held; returns whether the robot touches a wall or an
+    /// obstacle afterwards.
+    pub fn substep(&mut self, forward: f32, turn: f32) -> bool {
+        let body = &mut self.physics.bodies[self.robot];
+        let heading = body.rotation().angle();
+        let origin = body.translation();
+        let com = body.center_of_mass();
+        let r = com - origin;
+        // The axle midpoint moves at `forward` along the heading; the centre of mass adds the turn.
+        let linvel = Vector::new(heading.cos(), heading.sin()) * forward + Vector::new(-r.y, r.x) * turn;
+        body.set_linvel(linvel, true);
+        body.set_angvel(turn, true);
+        self.physics.step();
+        self.robot_touches_static()
+    }
+
+    fn robot_touches_static(&self) -> bool {
+        self.robot_colliders.iter().any(|&h| {
+            self.physics.narrow_phase.contact_pairs_with(h).any(|pair| {
+                let other = if pair.collider1 == h {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                pair.has_any_active_contact()
+                    && self
+                        .physics
+                        .colliders
+                        .get(other)
+                        .is_some_and(|c| c.user_data == USER_WALL || c.user_data == USER_OBSTACLE)
+            })
+        })
+    }
+
+    /// The robot's front zone, where touching a food block collects it.
+    pub fn front_zone(&self) -> Obb {
+        let (p, heading) = self.robot_pose();
+        let reach = if self.pusher { robot::PUSHER_LENGTH } else { 0.0 } as f32;
+        let front = robot::BODY_FRONT as f32;
+        let x0 = front - 0.03;
+        let x1 = front + reach + 0.01;
+        let axis = Vec2::from_angle(heading);
+        let centre = p.add(axis.scale((x0 + x1) / 2.0));
+        Obb {
+            centre,
+            axis,
+            half: Vec2::new((x1 - x0) / 2.0, robot::BODY_WIDTH as f32 / 2.0 + 0.005),
+        }
+    }
+
+    /// Removes food touched by the robot's front; returns how many.
+    pub fn collect_food(&mut self) -> u32 {
+        let zone = self.front_zone();
+        let mut collected = 0;
+        for item in self.food.iter_mut().filter(|f| f.alive) {
+            if zone.overlaps(&item.solid.obb) {
+                item.alive = false;
+                collected += 1;
+            }
+        }
+        collected
+    }
+
+    /// Whether the block's centre is in the pusher's mouth (or, without a pusher, against the front).
+    pub fn block_in_pusher(&self) -> bool {
+        let Some((c, _)) = self.block_pose() else {
+            return false;
+        };
+        let (p, heading) = self.robot_pose();
+        let robot_frame = Obb::new(p, heading, Vec2::new(1.0, 1.0));
+        let l = robot_frame.to_local(c);
+        let front = robot::BODY_FRONT as f32;
+        if self.pusher {
+            let reach = (robot::PUSHER_LENGTH as f32).max(self.block_half * 2.0);
+            l.x >= front && l.x <= front + reach + 0.01 && l.y.abs() <= robot::PUSHER_INNER_WIDTH as f32 / 2.0
+        } else {
+            l.x >= front
+                && l.x <= front + self.block_half + 0.02
+                && l.y.abs() <= robot::BODY_WIDTH as f32 / 2.0
+        }
+    }
+
+    /// Whether the block's centre lies inside the target area.
+    pub fn delivered(&self) -> bool {
+        match (self.block_pose(), self.target) {
+            (Some((c, _)), Some(t)) => t.contains(c),
+            _ => false,
+        }
+    }
+}
