@@ -1,1 +1,91 @@
-//! reward-fsm: crate under construction.
+//! Reward shaping as a state machine declared in RON.
+//!
+//! A reward machine reads a stream of named signals (numbers and booleans) from an environment and pays
+//! a reward per step that depends on the phase it is in. The file declares:
+//!
+//! - **signals**, typed `Number` or `Bool`; binding to an environment checks that each is provided;
+//! - **phases**, each with weighted reward **terms** (expressions) and an optional **potential**;
+//! - **transitions** out of a phase, in priority order, with a guard, an optional dwell (the guard must
+//!   hold that many consecutive steps) and bonus; phases may pay a bonus `on_enter`;
+//! - **fallbacks**: from a set of phases, when a guard holds, go to a phase; checked first;
+//! - **terminals**: `Terminated` (the task's end) or `Truncated` (a time limit), with a reward, in every
+//!   phase or in listed ones.
+//!
+//! The file format and the expression grammar are in `FORMAT.md` next to this crate's `Cargo.toml`.
+//!
+//! # Semantics of one step
+//!
+//! [`BoundMachine::step`] with the machine in phase P:
+//!
+//! 1. every signal the machine reads must be finite (else [`StepError::NonFiniteSignal`], naming it);
+//! 2. the stateful helpers (`prev`, `delta`, `ema`) are updated, whatever the phase; `episode_step` and
+//!    `steps_in_phase` count this step (both are 1 on the first step of an episode);
+//! 3. P's terms are paid: component `i` gets `weight * value` (a boolean term counts 1 or 0);
+//! 4. P's terminal conditions are checked in order; the first that holds ends the episode with its
+//!    reward, and no rule fires;
+//! 5. otherwise the fallbacks that apply to P (in file order), then P's own transitions (in file order):
+//!    the first whose guard has held for `dwell` consecutive steps fires. At most one rule fires per step;
+//!    none: the machine stays. Dwell counters restart when the phase changes;
+//! 6. a fired rule pays its `bonus` plus the entered phase's `on_enter`;
+//! 7. with potentials, shaping pays `gamma * Phi(next) - Phi(current)` (Ng, Harada & Russell 1999):
+//!    Phi(next) is the potential of the phase after the step on this step's signals, and 0 if the step
+//!    *terminated* (not if it truncated); Phi(current) is the one computed on the previous step (or by
+//!    [`BoundMachine::reset_with`]; 0 after a plain [`BoundMachine::reset`]). Phases without a potential
+//!    have Phi = 0. The discounted shaped return therefore differs from the unshaped one by exactly
+//!    `gamma^T * Phi(s_T) - Phi(s_0)`, which does not depend on the policy;
+//! 8. `reward = sum(terms) + bonus + terminal reward + shaping`.
+//!
+//! Division by a value that is zero at run time gives 0. Evaluation never allocates, never looks a name
+//! up, and cannot loop: expressions are compiled at load to flat programs over a register file.
+//!
+//! # Example
+//!
+//! ```
+//! use reward_fsm::{Machine, TerminalKind};
+//!
+//! let machine = Machine::from_ron_str(r#"
+//!     Machine(
+//!         signals: { "distance": Number, "touching": Bool },
+//!         initial: "seek",
+//!         phases: [
+//!             Phase(
+//!                 name: "seek",
+//!                 terms: [Term(name: "progress", weight: 10.0, expr: "-delta(distance)")],
+//!                 transitions: [Transition(name: "arrived", to: "hold", when: "touching", bonus: 1.0)],
+//!             ),
+//!             Phase(name: "hold", terms: [Term(name: "holding", weight: 0.5, expr: "touching")]),
+//!         ],
+//!         terminals: [Terminal(name: "held", kind: Terminated, when: "steps_in_phase >= 2", reward: 5.0, phases: ["hold"])],
+//!     )"#, "<example>")?;
+//!
+//! // The environment's signals, in its own order (it may have more than the machine reads).
+//! let mut bound = machine.bind(&["touching", "speed", "distance"], 0.99)?;
+//! bound.reset_with(&[0.0, 0.0, 2.0])?;
+//!
+//! let step = bound.step(&[0.0, 0.3, 1.5])?; // 0.5 closer: progress pays 10 * 0.5
+//! assert_eq!(step.reward, 5.0);
+//! let step = bound.step(&[1.0, 0.3, 1.5])?; // touching: transition "arrived" pays its bonus
+//! assert_eq!((step.reward, step.transition.map(|t| t.name)), (1.0, Some("arrived")));
+//! let step = bound.step(&[1.0, 0.0, 1.5])?; // first step in "hold"
+//! assert_eq!(step.reward, 0.5);
+//! let step = bound.step(&[1.0, 0.0, 1.5])?; // second: the terminal condition fires
+//! assert_eq!(step.reward, 0.5 + 5.0);
+//! assert_eq!(step.termination.map(|t| (t.kind, t.reason)), Some((TerminalKind::Terminated, "held")));
+//! assert_eq!(bound.episode_stats().term_sums, vec![5.0, 1.0]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+mod bound;
+mod compile;
+mod error;
+mod expr;
+mod locate;
+mod machine;
+mod spec;
+
+pub use bound::{BoundMachine, Counterfactual, EpisodeStats, StepOutcome, Termination, TransitionTaken};
+pub use compile::RuleKind;
+pub use error::{Error, ErrorKind, StepError, Warning, WarningKind};
+pub use machine::Machine;
+pub use spec::{SignalType, TerminalKind};

@@ -1,0 +1,231 @@
+//! Positions in a RON source: where each string literal starts, and how an offset inside a literal's
+//! decoded text maps back to a line and column of the file.
+//!
+//! serde does not tell a `Deserialize` impl where it is in the file, but RON deserializes in document
+//! order. Every string of the machine format is a [`crate::spec::Text`], which takes a sequence number
+//! as it is read; the n-th `Text` read is the n-th string literal found by [`string_literals`].
+
+/// A 1-based line and column (columns count characters, as ron's own errors do).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Position {
+    pub(crate) line: usize,
+    pub(crate) column: usize,
+}
+
+/// One string literal of the source.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Literal {
+    /// Byte offset of the literal's first character (the quote, or the `r`/`b` prefix).
+    start: usize,
+    /// Byte offset of the first character of the content.
+    content: usize,
+    /// Raw strings (`r"..."`, `r#"..."#`) have no escapes.
+    raw: bool,
+}
+
+/// Every string literal of `src`, in document order. Comments and char literals are skipped.
+pub(crate) fn string_literals(src: &str) -> Vec<Literal> {
+    let bytes = src.as_bytes();
+    let mut literals = Vec::new();
+    let mut i = 0;
+    while i < bytes.len() {
+        let b = bytes[i];
+        if b == b'/' && bytes.get(i + 1) == Some(&b'/') {
+            while i < bytes.len() && bytes[i] != b'\n' {
+                i += 1;
+            }
+        } else if b == b'/' && bytes.get(i + 1) == Some(&b'*') {
+            // RON block comments nest.
+            let mut depth = 0usize;
+            while i < bytes.len() {
+                if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
+                    depth += 1;
+                    i += 2;
+                } else if bytes[i] == b'*' && bytes.get(i + 1) == Some(&b'/') {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+        } else if b == b'"' {
+            literals.push(Literal {
+                start: i,
+                content: i + 1,
+                raw: false,
+            });
+            i = skip_escaped(bytes, i + 1, b'"');
+        } else if b == b'\'' {
+            i = skip_escaped(bytes, i + 1, b'\'');
+        } else if b.is_ascii_alphabetic() || b == b'_' {
+            let ident_start = i;
+            while i < bytes.len() && (bytes[i].is_ascii_alphanumeric() || bytes[i] == b'_') {
+                i += 1;
+            }
+            let ident = &bytes[ident_start..i];
+            let prefix_raw = ident == b"r" || ident == b"br";
+            let prefix_byte = ident == b"b";
+            if prefix_raw && matches!(bytes.get(i), Some(b'"') | Some(b'#')) {
+                let mut hashes = 0;
+                while bytes.get(i) == Some(&b'#') {
+                    hashes += 1;
+                    i += 1;
+                }
+                if bytes.get(i) == Some(&b'"') {
+                    literals.push(Literal {
+                        start: ident_start,
+                        content: i + 1,
+                        raw: true,
+                    });
+                    i = skip_raw(bytes, i + 1, hashes);
+                }
+            } else if prefix_byte && bytes.get(i) == Some(&b'"') {
+                literals.push(Literal {
+                    start: ident_start,
+                    content: i + 1,
+                    raw: false,
+                });
+                i = skip_escaped(bytes, i + 1, b'"');
+            }
+        } else {
+            i += 1;
+        }
+    }
+    literals
+}
+
+fn skip_escaped(bytes: &[u8], mut i: usize, quote: u8) -> usize {
+    while i < bytes.len() {
+        match bytes[i] {
+            b'\\' => i += 2,
+            c if c == quote => return i + 1,
+            _ => i += 1,
+        }
+    }
+    i
+}
+
+fn skip_raw(bytes: &[u8], mut i: usize, hashes: usize) -> usize {
+    while i < bytes.len() {
+        if bytes[i] == b'"' && bytes[i + 1..].iter().take(hashes).filter(|&&c| c == b'#').count() == hashes {
+            return i + 1 + hashes;
+        }
+        i += 1;
+    }
+    i
+}
+
+/// Line and column of byte offset `offset` of `src` (clamped to the end).
+pub(crate) fn position_of(src: &str, offset: usize) -> Position {
+    let mut offset = offset.min(src.len());
+    while !src.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &src[..offset];
+    let line = 1 + before.bytes().filter(|&b| b == b'\n').count();
+    let line_start = before.rfind('\n').map_or(0, |n| n + 1);
+    let column = 1 + before[line_start..].chars().count();
+    Position { line, column }
+}
+
+impl Literal {
+    /// Where the literal starts.
+    pub(crate) fn position(&self, src: &str) -> Position {
+        position_of(src, self.start)
+    }
+
+    /// Where the `chars`-th character (0-based) of the literal's decoded text is in the source.
+    pub(crate) fn position_inside(&self, src: &str, chars: usize) -> Position {
+        let rest = src.get(self.content..).unwrap_or("");
+        let mut decoded = 0;
+        let mut iter = rest.char_indices().peekable();
+        while let Some((at, c)) = iter.next() {
+            if decoded == chars {
+                return position_of(src, self.content + at);
+            }
+            if c == '"' && !self.raw {
+                break;
+            }
+            if c == '\\' && !self.raw {
+                match iter.next() {
+                    Some((_, 'x')) => {
+                        iter.next();
+                        iter.next();
+                    }
+                    Some((_, 'u')) => {
+                        for (_, u) in iter.by_ref() {
+                            if u == '}' {
+                                break;
+                            }
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            decoded += 1;
+        }
+        position_of(src, self.content + rest.len())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_literals_and_skips_comments() {
+        let src = "A( // \"not this\"\n  x: \"one\", /* \"nor /* nested */ this\" */ y: r#\"two\"#, z: 'c', w: \"a\\\"b\")";
+        let lits = string_literals(src);
+        assert_eq!(lits.len(), 3);
+        assert_eq!(lits[0].position(src), Position { line: 2, column: 6 });
+        assert!(lits[1].raw);
+        assert_eq!(&src[lits[1].content..lits[1].content + 3], "two");
+        assert_eq!(&src[lits[2].content..lits[2].content + 4], "a\\\"b");
+    }
+
+    #[test]
+    fn maps_decoded_offsets_through_escapes() {
+        let src = "x: \"a\\tb c\"";
+        let lit = string_literals(src)[0];
+        // decoded text is "a<TAB>b c": char 2 ('b') is at source column 8 (after the two-character escape).
+        assert_eq!(lit.position_inside(src, 0), Position { line: 1, column: 5 });
+        assert_eq!(lit.position_inside(src, 2), Position { line: 1, column: 8 });
+    }
+}
+
+/// Where the first thing that is not whitespace or a comment is (the start of the top-level value).
+pub(crate) fn first_token(src: &str) -> Position {
+    let bytes = src.as_bytes();
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i].is_ascii_whitespace() {
+            i += 1;
+        } else if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'/') {
+            while i < bytes.len() && bytes[i] != b'\n' {
+                i += 1;
+            }
+        } else if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
+            let mut depth = 0usize;
+            while i < bytes.len() {
+                if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
+                    depth += 1;
+                    i += 2;
+                } else if bytes[i] == b'*' && bytes.get(i + 1) == Some(&b'/') {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+        } else {
+            break;
+        }
+    }
+    position_of(src, i)
+}

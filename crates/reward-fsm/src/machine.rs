@@ -1,0 +1,266 @@
+//! [`Machine`]: a loaded, checked reward machine, ready to bind to an environment.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use crate::bound::BoundMachine;
+use crate::compile::{self, Definition, Locator, RuleKind};
+use crate::error::{Error, ErrorKind, Warning};
+use crate::spec::{self, MachineSpec, TerminalKind};
+
+/// A reward machine: signals, phases with weighted terms, rules and terminal conditions, checked and
+/// compiled. Cheap to clone (the definition is shared). Bind it to an environment's signal names with
+/// [`Machine::bind`] to step it.
+///
+/// Two machines are equal when their definitions are (where they were loaded from does not matter).
+#[derive(Debug, Clone)]
+pub struct Machine {
+    pub(crate) def: Arc<Definition>,
+}
+
+impl PartialEq for Machine {
+    fn eq(&self, other: &Self) -> bool {
+        self.def.spec == other.def.spec
+    }
+}
+
+impl Machine {
+    /// Loads a machine file; errors name the file, line and column.
+    pub fn from_path(path: impl AsRef<Path>) -> Result<Machine, Error> {
+        let path = path.as_ref();
+        let origin = path.display().to_string();
+        let src = std::fs::read_to_string(path).map_err(|e| {
+            Error::new(
+                ErrorKind::Io,
+                &origin,
+                None,
+                None,
+                format!("cannot read the file: {e}"),
+            )
+        })?;
+        Machine::from_ron_str(&src, &origin)
+    }
+
+    /// Loads a machine from RON text; `origin` names it in errors (a file name, or e.g. `<inline>`).
+    pub fn from_ron_str(src: &str, origin: &str) -> Result<Machine, Error> {
+        spec::restart_text_numbering();
+        let parsed: Result<MachineSpec, ron::error::SpannedError> = ron::Options::default().from_str(src);
+        let spec = parsed.map_err(|e| {
+            let kind = match e.code {
+                ron::Error::NoSuchStructField { .. } => ErrorKind::UnknownField,
+                ron::Error::MissingStructField { .. } => ErrorKind::MissingField,
+                ron::Error::DuplicateStructField { .. } => ErrorKind::DuplicateName,
+                _ => ErrorKind::RonSyntax,
+            };
+            let position = crate::locate::Position {
+                line: e.span.start.line,
+                column: e.span.start.col,
+            };
+            Error::new(kind, origin, Some(position), None, e.code.to_string())
+        })?;
+        let def = compile::compile(spec, &Locator::new(origin, Some(src)))?;
+        Ok(Machine { def: Arc::new(def) })
+    }
+
+    /// The machine as RON text; loading it again gives an equal machine.
+    pub fn to_ron(&self) -> Result<String, Error> {
+        let config = ron::ser::PrettyConfig::new().struct_names(true);
+        ron::ser::to_string_pretty(&self.def.spec, config)
+            .map_err(|e| Error::new(ErrorKind::RonSyntax, &self.def.origin, None, None, e.to_string()))
+    }
+
+    /// Warnings found while loading (unreachable phases, shadowed rules), in file order of discovery.
+    pub fn warnings(&self) -> &[Warning] {
+        &self.def.warnings
+    }
+
+    /// The machine's `name` field (may be empty).
+    pub fn name(&self) -> &str {
+        self.def.spec.name.as_str()
+    }
+
+    /// Where the machine was loaded from.
+    pub fn origin(&self) -> &str {
+        &self.def.origin
+    }
+
+    /// The declared signal names, in file order.
+    pub fn signal_names(&self) -> impl ExactSizeIterator<Item = &str> {
+        self.def.signals.iter().map(|(name, _)| name.as_str())
+    }
+
+    /// The phase names, in file order; phase indices elsewhere refer to this order.
+    pub fn phase_names(&self) -> impl ExactSizeIterator<Item = &str> {
+        self.def.phases.iter().map(|p| p.name.as_str())
+    }
+
+    /// The number of phases.
+    pub fn num_phases(&self) -> usize {
+        self.def.phases.len()
+    }
+
+    /// The index of the initial phase.
+    pub fn initial_phase(&self) -> usize {
+        self.def.initial
+    }
+
+    /// The reward components: term names in order of first appearance (a name shared by several phases
+    /// is one component). Per-term vectors are indexed in this order.
+    pub fn term_names(&self) -> &[String] {
+        &self.def.term_names
+    }
+
+    /// The rule names: every phase's transitions in file order, then the fallbacks. Per-rule counts are
+    /// indexed in this order.
+    pub fn rule_names(&self) -> impl ExactSizeIterator<Item = &str> {
+        self.def.rules.iter().map(|r| r.name.as_str())
+    }
+
+    /// The terminal condition names, in file order.
+    pub fn terminal_names(&self) -> impl ExactSizeIterator<Item = &str> {
+        self.def.terminals.iter().map(|t| t.name.as_str())
+    }
+
+    /// Whether some phase has a potential (potential-based shaping is on).
+    pub fn has_shaping(&self) -> bool {
+        self.def.shaping
+    }
+
+    /// Binds the machine to an environment whose signals are named `signal_names` (in the order in which
+    /// [`BoundMachine::step`] will receive their values), with the learner's discount `gamma` for shaping.
+    /// The environment may provide more signals than the machine reads; one it lacks is an error.
+    pub fn bind<S: AsRef<str>>(&self, signal_names: &[S], gamma: f64) -> Result<BoundMachine, Error> {
+        BoundMachine::new(self.clone(), signal_names, gamma)
+    }
+
+    /// One line: name, counts, shaping and warnings, as `robobo-lab check` prints it.
+    pub fn summary(&self) -> String {
+        let d = &self.def;
+        let transitions = d.rules.iter().filter(|r| r.kind == RuleKind::Transition).count();
+        let fallbacks = d.rules.len() - transitions;
+        let name = if self.name().is_empty() {
+            String::new()
+        } else {
+            format!(" \"{}\"", self.name())
+        };
+        format!(
+            "{}: machine{name} ok: {} signals, {} phases (initial \"{}\"), {} terms, {} transitions, {} fallbacks, {} terminals, shaping {}, {} warnings",
+            d.origin,
+            d.signals.len(),
+            d.phases.len(),
+            d.phases[d.initial].name,
+            d.term_names.len(),
+            transitions,
+            fallbacks,
+            d.terminals.len(),
+            if d.shaping { "on" } else { "off" },
+            d.warnings.len()
+        )
+    }
+
+    /// The machine as a Graphviz digraph: phases as boxes (the initial one entered by an arrow from a dot,
+    /// phases with their own terminal conditions double-bordered), transitions solid, fallbacks dashed,
+    /// each edge labelled with its rule name, guard, dwell and bonus.
+    pub fn to_dot(&self) -> String {
+        let d = &self.def;
+        let mut out = String::new();
+        let _ = writeln!(out, "digraph \"{}\" {{", escape(self.name()));
+        out.push_str("  rankdir=LR;\n  node [shape=box, style=rounded, fontname=\"Helvetica\"];\n");
+        out.push_str("  edge [fontname=\"Helvetica\", fontsize=10];\n");
+        out.push_str("  start [shape=point, label=\"\"];\n");
+        for (p, phase) in d.phases.iter().enumerate() {
+            let own: Vec<&str> = phase
+                .terminals
+                .iter()
+                .filter(|&&t| !d.terminals[t].phases.is_empty())
+                .map(|&t| d.terminals[t].name.as_str())
+                .collect();
+            let mut label = phase.name.clone();
+            for term in &phase.terms {
+                let _ = write!(label, "\n{} x{}", term.name, term.weight);
+            }
+            if phase.on_enter != 0.0 {
+                let _ = write!(label, "\non enter {:+}", phase.on_enter);
+            }
+            if phase.potential.is_some() {
+                label.push_str("\npotential");
+            }
+            for name in &own {
+                let _ = write!(label, "\nends: {name}");
+            }
+            let border = if own.is_empty() { "" } else { ", peripheries=2" };
+            let _ = writeln!(out, "  p{p} [label=\"{}\"{border}];", escape(&label));
+        }
+        let _ = writeln!(out, "  start -> p{};", d.initial);
+        for rule in &d.rules {
+            let mut label = format!("{}\n{}", rule.name, rule.guard_text);
+            if rule.dwell > 1 {
+                let _ = write!(label, "\ndwell {}", rule.dwell);
+            }
+            if rule.bonus != 0.0 {
+                let _ = write!(label, "\nbonus {:+}", rule.bonus);
+            }
+            let style = if rule.kind == RuleKind::Fallback {
+                ", style=dashed"
+            } else {
+                ""
+            };
+            for from in &rule.from {
+                let _ = writeln!(
+                    out,
+                    "  p{from} -> p{} [label=\"{}\"{style}];",
+                    rule.to,
+                    escape(&label)
+                );
+            }
+        }
+        let global: Vec<String> = d
+            .terminals
+            .iter()
+            .filter(|t| t.phases.is_empty())
+            .map(|t| {
+                let kind = if t.kind == TerminalKind::Terminated {
+                    "terminated"
+                } else {
+                    "truncated"
+                };
+                format!("{} ({kind})", t.name)
+            })
+            .collect();
+        if !global.is_empty() {
+            let _ = writeln!(
+                out,
+                "  terminals [shape=note, label=\"in every phase:\\n{}\"];",
+                escape(&global.join("\n"))
+            );
+        }
+        out.push_str("}\n");
+        out
+    }
+}
+
+/// Escapes a DOT string: quotes and backslashes, newlines as `\n`.
+fn escape(text: &str) -> String {
+    text.replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
+}
+
+impl Serialize for Machine {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.def.spec.serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for Machine {
+    /// Deserializes and checks a machine; errors have no file position (use [`Machine::from_ron_str`]).
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let spec = MachineSpec::deserialize(deserializer)?;
+        let def = compile::compile(spec, &Locator::new("<deserialized>", None))
+            .map_err(serde::de::Error::custom)?;
+        Ok(Machine { def: Arc::new(def) })
+    }
+}
