@@ -1,1 +1,79 @@
-//! agent: crate under construction.
+//! A Deep Q-Network on candle for any discrete-action environment.
+//!
+//! The learner of the source paper (seed 002): an MLP `observation -> 128 -> 128 -> actions` with ReLU,
+//! Smooth L1 (Huber) loss on the TD error, Adam, a uniform replay buffer, a target network, and
+//! epsilon-greedy exploration that starts with episodes of pure exploration.
+//!
+//! - [`Environment`]: the contract an environment implements (`reset(seed)`, `step(action)` returning
+//!   [`EnvStep`] with `terminated` and `truncated` kept apart: a truncated episode bootstraps).
+//! - [`DqnConfig`]: every setting, read from RON (`scenarios/agents/*.ron`), with documented defaults.
+//! - [`Dqn`]: the agent. [`Dqn::run_episode`] trains for one episode and returns an [`EpisodeReport`];
+//!   [`Dqn::evaluate`] plays greedy episodes over fixed seeds; [`Dqn::act_greedy`],
+//!   [`Dqn::act_greedy_batch`] choose actions; [`Dqn::save`] / [`Dqn::load`] write and read checkpoints
+//!   (safetensors + RON).
+//! - [`CandleReference`]: the same update written the straightforward candle way, the yardstick the
+//!   fused training step is tested and benchmarked against.
+//!
+//! A run is deterministic from its seed and uses one thread: the training step calls candle's matrix
+//! kernel (`gemm`) directly with no thread pool, so the numbers do not depend on `RAYON_NUM_THREADS`.
+//!
+//! # Example
+//!
+//! ```
+//! use agent::{Dqn, DqnConfig, EnvStep, Environment};
+//!
+//! /// Two states; action 1 in state 0 reaches the goal (reward 1, terminated).
+//! struct Coin { state: usize, obs: [f32; 2], steps: u32 }
+//! impl Environment for Coin {
+//!     type Error = std::convert::Infallible;
+//!     fn observation_len(&self) -> usize { 2 }
+//!     fn num_actions(&self) -> usize { 2 }
+//!     fn reset(&mut self, _seed: u64) -> Result<(), Self::Error> {
+//!         self.state = 0; self.obs = [1.0, 0.0]; self.steps = 0; Ok(())
+//!     }
+//!     fn observation(&self) -> &[f32] { &self.obs }
+//!     fn step(&mut self, action: usize) -> Result<EnvStep, Self::Error> {
+//!         self.steps += 1;
+//!         let goal = action == 1;
+//!         Ok(EnvStep { reward: if goal { 1.0 } else { 0.0 }, terminated: goal, truncated: self.steps >= 10 })
+//!     }
+//! }
+//!
+//! let config = DqnConfig { learning_starts: 32, batch_size: 16, train_frequency: 1,
+//!     epsilon: agent::EpsilonSchedule { exploration_episodes: 5, ..Default::default() },
+//!     ..Default::default() };
+//! let mut dqn = Dqn::new(2, 2, &config, 7)?;
+//! let mut env = Coin { state: 0, obs: [0.0; 2], steps: 0 };
+//! for episode in 0..20 {
+//!     let report = dqn.run_episode(&mut env, episode)?;
+//!     assert!(report.steps >= 1 && report.steps <= 10);
+//! }
+//! assert_eq!(dqn.episodes(), 20);
+//! let greedy = dqn.evaluate(&mut env, &[100, 101])?;
+//! assert_eq!(greedy.len(), 2);
+//! # Ok::<(), agent::Error>(())
+//! ```
+
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+mod checkpoint;
+mod config;
+mod dqn;
+mod env;
+mod error;
+mod kernels;
+mod learner;
+mod network;
+mod reference;
+mod replay;
+
+#[cfg(test)]
+mod tests;
+
+pub use checkpoint::{META_FILE, WEIGHTS_FILE};
+pub use config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
+pub use dqn::{Dqn, EpisodeReport};
+pub use env::{EnvStep, Environment};
+pub use error::{Error, ErrorKind};
+pub use reference::CandleReference;
+pub use replay::{Batch, ReplayBuffer, Transition};

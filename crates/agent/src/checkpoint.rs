@@ -1,0 +1,140 @@
+//! Checkpoints: a directory with `weights.safetensors` (online and target networks, tensors named
+//! `online.layer{l}.weight` `(out, in)` and `online.layer{l}.bias`, likewise `target.*`) and
+//! `agent.ron` (the config, the shapes and the step counters). Adam's moments and the replay buffer
+//! are not saved: a loaded agent acts exactly like the saved one and can be evaluated or trained on.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+use crate::config::DqnConfig;
+use crate::dqn::Dqn;
+use crate::error::{Error, ErrorKind};
+use crate::network::Architecture;
+
+/// File name of the weights inside a checkpoint directory.
+pub const WEIGHTS_FILE: &str = "weights.safetensors";
+/// File name of the metadata inside a checkpoint directory.
+pub const META_FILE: &str = "agent.ron";
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Meta {
+    observation_len: usize,
+    num_actions: usize,
+    total_steps: u64,
+    episodes: u64,
+    decay_steps: u64,
+    config: DqnConfig,
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| {
+        ErrorKind::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+        .into()
+    }
+}
+
+fn checkpoint_error(path: &Path, message: impl Into<String>) -> Error {
+    ErrorKind::Checkpoint {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+    .into()
+}
+
+impl Dqn {
+    /// Writes a checkpoint into directory `dir` (created if missing).
+    pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), Error> {
+        let dir = dir.as_ref();
+        std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+        let arch = &self.learner.arch;
+        let mut tensors = HashMap::new();
+        for (prefix, params) in [("online", &self.learner.online), ("target", &self.learner.target)] {
+            for l in 0..arch.num_layers() {
+                let (n_in, n_out) = arch.layer_dims(l);
+                let w = Tensor::from_slice(&params[arch.weight_range(l)], (n_out, n_in), &Device::Cpu)?;
+                let b = Tensor::from_slice(&params[arch.bias_range(l)], n_out, &Device::Cpu)?;
+                tensors.insert(format!("{prefix}.layer{l}.weight"), w);
+                tensors.insert(format!("{prefix}.layer{l}.bias"), b);
+            }
+        }
+        let weights = dir.join(WEIGHTS_FILE);
+        candle_core::safetensors::save(&tensors, &weights)?;
+        let meta = Meta {
+            observation_len: self.observation_len(),
+            num_actions: self.num_actions(),
+            total_steps: self.total_steps,
+            episodes: self.episodes,
+            decay_steps: self.decay_steps,
+            config: self.config().clone(),
+        };
+        let text = ron::ser::to_string_pretty(&meta, ron::ser::PrettyConfig::default())
+            .map_err(|e| checkpoint_error(&dir.join(META_FILE), e.to_string()))?;
+        let meta_path = dir.join(META_FILE);
+        std::fs::write(&meta_path, text).map_err(io_error(&meta_path))?;
+        Ok(())
+    }
+
+    /// Loads a checkpoint written by [`Dqn::save`]. Exploration and replay sampling restart from `seed`.
+    pub fn load(dir: impl AsRef<Path>, seed: u64) -> Result<Self, Error> {
+        let dir = dir.as_ref();
+        let meta_path = dir.join(META_FILE);
+        let text = std::fs::read_to_string(&meta_path).map_err(io_error(&meta_path))?;
+        let meta: Meta = ron::from_str(&text).map_err(|e| {
+            Error::from(ErrorKind::ConfigSyntax {
+                origin: meta_path.display().to_string(),
+                line: e.span.start.line,
+                column: e.span.start.col,
+                message: e.code.to_string(),
+            })
+        })?;
+        meta.config.validate()?;
+        let arch = Architecture::new(meta.observation_len, &meta.config.hidden_sizes, meta.num_actions);
+        let weights_path: PathBuf = dir.join(WEIGHTS_FILE);
+        let tensors = candle_core::safetensors::load(&weights_path, &Device::Cpu)?;
+        let read = |prefix: &str| -> Result<Vec<f32>, Error> {
+            let mut params = vec![0.0f32; arch.num_params()];
+            for l in 0..arch.num_layers() {
+                let (n_in, n_out) = arch.layer_dims(l);
+                for (name, range, dims) in [
+                    (
+                        format!("{prefix}.layer{l}.weight"),
+                        arch.weight_range(l),
+                        vec![n_out, n_in],
+                    ),
+                    (format!("{prefix}.layer{l}.bias"), arch.bias_range(l), vec![n_out]),
+                ] {
+                    let tensor = tensors
+                        .get(&name)
+                        .ok_or_else(|| checkpoint_error(&weights_path, format!("missing tensor `{name}`")))?;
+                    if tensor.dims() != dims.as_slice() {
+                        return Err(checkpoint_error(
+                            &weights_path,
+                            format!("tensor `{name}` has shape {:?}, expected {dims:?}", tensor.dims()),
+                        ));
+                    }
+                    let values = tensor
+                        .flatten_all()?
+                        .to_dtype(candle_core::DType::F32)?
+                        .to_vec1::<f32>()?;
+                    params[range].copy_from_slice(&values);
+                }
+            }
+            Ok(params)
+        };
+        let online = read("online")?;
+        let target = read("target")?;
+        let mut agent = Dqn::from_parts(meta.config, arch, online, seed);
+        agent.learner.target = target;
+        agent.total_steps = meta.total_steps;
+        agent.episodes = meta.episodes;
+        agent.decay_steps = meta.decay_steps;
+        Ok(agent)
+    }
+}

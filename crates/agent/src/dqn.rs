@@ -1,0 +1,421 @@
+//! The agent: epsilon-greedy acting, the replay buffer, the training schedule and the episode driver.
+
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::{DqnConfig, TargetUpdate};
+use crate::env::{EnvStep, Environment};
+use crate::error::Error;
+use crate::learner::Learner;
+use crate::network::{Activations, Architecture, argmax, forward_one};
+use crate::replay::{Batch, ReplayBuffer};
+
+/// Random streams drawn from one seed, so that changing one use never shifts another.
+const INIT_STREAM: u64 = 0;
+const ACTION_STREAM: u64 = 1;
+const REPLAY_STREAM: u64 = 2;
+
+pub(crate) fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    rng
+}
+
+/// A Deep Q-Network agent: online and target networks, Adam, a replay buffer, epsilon-greedy
+/// exploration. Everything it does follows from its seed; it uses one thread.
+#[derive(Debug, Clone)]
+pub struct Dqn {
+    config: DqnConfig,
+    pub(crate) learner: Learner,
+    buffer: ReplayBuffer,
+    batch: Batch,
+    action_rng: ChaCha8Rng,
+    replay_rng: ChaCha8Rng,
+    pub(crate) total_steps: u64,
+    pub(crate) episodes: u64,
+    pub(crate) decay_steps: u64,
+    updates: u64,
+    scratch: [Vec<f32>; 2],
+    current_observation: Vec<f32>,
+    batch_acts: Activations,
+}
+
+/// What one episode did; the environment's own task metrics are read from the environment itself.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeReport {
+    /// Index of the episode among this agent's training episodes (0-based); for evaluation episodes,
+    /// the position in the seed list.
+    pub episode: u64,
+    /// The seed the environment was reset with.
+    pub seed: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Sum of the rewards.
+    pub episode_return: f64,
+    /// Epsilon at the episode's first step (0 when greedy).
+    pub epsilon: f64,
+    /// Mean loss of the gradient steps made during the episode; `None` if there were none.
+    pub mean_loss: Option<f64>,
+    /// Gradient steps made during the episode.
+    pub updates: u64,
+    /// The episode ended by the task itself.
+    pub terminated: bool,
+    /// The episode was cut by a time limit.
+    pub truncated: bool,
+    /// Wall-clock time of the episode, environment included.
+    pub wall_time: Duration,
+    /// Environment steps of the agent's whole training so far, this episode included.
+    pub total_steps: u64,
+}
+
+impl Dqn {
+    /// A fresh agent for observations of length `observation_len` and `num_actions` actions. The
+    /// initial weights, the exploration and the replay sampling all follow from `seed`.
+    pub fn new(
+        observation_len: usize,
+        num_actions: usize,
+        config: &DqnConfig,
+        seed: u64,
+    ) -> Result<Self, Error> {
+        config.validate()?;
+        if observation_len == 0 {
+            return Err(Error::shape("observation length (at least)", 1, 0));
+        }
+        if num_actions == 0 {
+            return Err(Error::shape("number of actions (at least)", 1, 0));
+        }
+        let arch = Architecture::new(observation_len, &config.hidden_sizes, num_actions);
+        let params = arch.init_params(&mut stream(seed, INIT_STREAM));
+        Ok(Self::from_parts(config.clone(), arch, params, seed))
+    }
+
+    pub(crate) fn from_parts(config: DqnConfig, arch: Architecture, params: Vec<f32>, seed: u64) -> Self {
+        let widest = arch.sizes().iter().copied().max().unwrap_or(0);
+        let observation_len = arch.input_len();
+        Self {
+            buffer: ReplayBuffer::new(observation_len, config.buffer_size),
+            batch: Batch::default(),
+            action_rng: stream(seed, ACTION_STREAM),
+            replay_rng: stream(seed, REPLAY_STREAM),
+            total_steps: 0,
+            episodes: 0,
+            decay_steps: 0,
+            updates: 0,
+            scratch: [vec![0.0; widest], vec![0.0; widest]],
+            current_observation: vec![0.0; observation_len],
+            batch_acts: Activations::new(&arch, 0),
+            learner: Learner::new(arch, params, &config),
+            config,
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &DqnConfig {
+        &self.config
+    }
+
+    /// Length of the observations the agent takes.
+    pub fn observation_len(&self) -> usize {
+        self.learner.arch.input_len()
+    }
+
+    /// Number of actions.
+    pub fn num_actions(&self) -> usize {
+        self.learner.arch.output_len()
+    }
+
+    /// Environment steps taken in training.
+    pub fn total_steps(&self) -> u64 {
+        self.total_steps
+    }
+
+    /// Training episodes completed.
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+
+    /// Gradient steps made.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The replay buffer.
+    pub fn replay_buffer(&self) -> &ReplayBuffer {
+        &self.buffer
+    }
+
+    /// The online network's parameters, flat: for each layer its `(out, in)` row-major weight, then
+    /// its bias.
+    pub fn parameters(&self) -> &[f32] {
+        &self.learner.online
+    }
+
+    /// The target network's parameters, in the layout of [`Dqn::parameters`].
+    pub fn target_parameters(&self) -> &[f32] {
+        &self.learner.target
+    }
+
+    /// Epsilon for the next training step.
+    pub fn epsilon(&self) -> f64 {
+        self.config.epsilon.value(self.episodes, self.decay_steps)
+    }
+
+    fn check_observation(&self, observation: &[f32]) -> Result<(), Error> {
+        if observation.len() != self.observation_len() {
+            return Err(Error::shape(
+                "observation",
+                self.observation_len(),
+                observation.len(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The online network's Q-values for one observation.
+    pub fn q_values(&mut self, observation: &[f32]) -> Result<&[f32], Error> {
+        self.check_observation(observation)?;
+        Ok(forward_one(
+            &self.learner.arch,
+            &self.learner.online,
+            observation,
+            &mut self.scratch,
+        ))
+    }
+
+    /// The greedy action (largest Q-value, the first on ties).
+    pub fn act_greedy(&mut self, observation: &[f32]) -> Result<usize, Error> {
+        Ok(argmax(self.q_values(observation)?))
+    }
+
+    /// An epsilon-greedy action at the current epsilon, drawn from the agent's action stream. Acting
+    /// does not count as a step; [`Dqn::observe`] does.
+    pub fn act(&mut self, observation: &[f32]) -> Result<usize, Error> {
+        let epsilon = self.epsilon();
+        self.act_with_epsilon(observation, epsilon)
+    }
+
+    fn act_with_epsilon(&mut self, observation: &[f32], epsilon: f64) -> Result<usize, Error> {
+        self.check_observation(observation)?;
+        // One uniform draw per action choice, whatever the outcome, keeps the stream aligned.
+        if self.action_rng.random::<f64>() < epsilon {
+            Ok(self.action_rng.random_range(0..self.num_actions()))
+        } else {
+            self.act_greedy(observation)
+        }
+    }
+
+    /// Greedy actions for several observations at once (`observations` is `actions.len()` rows of
+    /// [`Dqn::observation_len`]), through one batched forward pass.
+    pub fn act_greedy_batch(&mut self, observations: &[f32], actions: &mut [usize]) -> Result<(), Error> {
+        let rows = actions.len();
+        let n = self.observation_len();
+        if observations.len() != rows * n {
+            return Err(Error::shape("batched observations", rows * n, observations.len()));
+        }
+        if self.batch_acts.batch != rows {
+            self.batch_acts = Activations::new(&self.learner.arch, rows);
+        }
+        self.batch_acts.input_mut().copy_from_slice(observations);
+        self.learner.online_q_batch(&mut self.batch_acts)?;
+        let n_act = self.num_actions();
+        for (action, q) in actions
+            .iter_mut()
+            .zip(self.batch_acts.output().chunks_exact(n_act))
+        {
+            *action = argmax(q);
+        }
+        Ok(())
+    }
+
+    /// Epsilon-greedy actions for several observations at once, at the current epsilon.
+    pub fn act_batch(&mut self, observations: &[f32], actions: &mut [usize]) -> Result<(), Error> {
+        self.act_greedy_batch(observations, actions)?;
+        let epsilon = self.epsilon();
+        let n_act = self.num_actions();
+        for action in actions.iter_mut() {
+            if self.action_rng.random::<f64>() < epsilon {
+                *action = self.action_rng.random_range(0..n_act);
+            }
+        }
+        Ok(())
+    }
+
+    /// Records one training step `(observation, action, step.reward, next_observation,
+    /// step.terminated)`, counts it, and runs the gradient steps and target update that fall due
+    /// (CleanRL's schedule). Returns the losses' sum and count of the gradient steps made.
+    pub fn observe(
+        &mut self,
+        observation: &[f32],
+        action: usize,
+        step: EnvStep,
+        next_observation: &[f32],
+    ) -> Result<(f64, u64), Error> {
+        if action >= self.num_actions() {
+            return Err(Error::shape(
+                "action (number of actions)",
+                self.num_actions(),
+                action + 1,
+            ));
+        }
+        self.buffer.push(
+            observation,
+            action,
+            step.reward,
+            next_observation,
+            step.terminated,
+        )?;
+        self.total_steps += 1;
+        if self.episodes >= self.config.epsilon.exploration_episodes {
+            self.decay_steps += 1;
+        }
+        let mut losses = (0.0, 0);
+        if self.total_steps <= self.config.learning_starts {
+            return Ok(losses);
+        }
+        if self.total_steps.is_multiple_of(self.config.train_frequency) {
+            for _ in 0..self.config.gradient_steps {
+                self.buffer
+                    .sample(self.config.batch_size, &mut self.replay_rng, &mut self.batch);
+                let loss = self.learner.update(&self.batch)?;
+                self.updates += 1;
+                losses.0 += loss as f64;
+                losses.1 += 1;
+            }
+        }
+        let (TargetUpdate::Hard { every_steps } | TargetUpdate::Polyak { every_steps, .. }) =
+            self.config.target_update;
+        if self.total_steps.is_multiple_of(every_steps) {
+            self.learner.update_target(self.config.target_update);
+        }
+        Ok(losses)
+    }
+
+    /// One gradient step on `batch` (what [`Dqn::observe`] does when an update falls due); returns the
+    /// loss before the step. For benchmarks and tests.
+    pub fn train_on_batch(&mut self, batch: &Batch) -> Result<f32, Error> {
+        let loss = self.learner.update(batch)?;
+        self.updates += 1;
+        Ok(loss)
+    }
+
+    /// Copies or mixes the online weights into the target network by the configured rule.
+    pub fn update_target(&mut self) {
+        self.learner.update_target(self.config.target_update);
+    }
+
+    fn check_env<E: Environment>(&self, env: &E) -> Result<(), Error> {
+        if env.observation_len() != self.observation_len() {
+            return Err(Error::shape(
+                "environment observation length",
+                self.observation_len(),
+                env.observation_len(),
+            ));
+        }
+        if env.num_actions() != self.num_actions() {
+            return Err(Error::shape(
+                "environment number of actions",
+                self.num_actions(),
+                env.num_actions(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Runs one training episode in `env`, reset with `seed`: epsilon-greedy acting, storing every
+    /// transition, learning on schedule. The environment must end every episode (terminated or
+    /// truncated). Afterwards `env` still holds the episode's final state for the caller's metrics.
+    pub fn run_episode<E: Environment>(&mut self, env: &mut E, seed: u64) -> Result<EpisodeReport, Error> {
+        self.check_env(env)?;
+        let start = Instant::now();
+        env.reset(seed).map_err(|e| Error::environment("reset", e))?;
+        let epsilon = self.epsilon();
+        let (mut steps, mut episode_return, mut loss_sum, mut updates) = (0u64, 0.0f64, 0.0f64, 0u64);
+        let mut current = std::mem::take(&mut self.current_observation);
+        let outcome = loop {
+            let observation = env.observation();
+            if let Err(e) = self.check_observation(observation) {
+                break Err(e);
+            }
+            current.clear();
+            current.extend_from_slice(observation);
+            let epsilon = self.epsilon();
+            let action = match self.act_with_epsilon(&current, epsilon) {
+                Ok(a) => a,
+                Err(e) => break Err(e),
+            };
+            let step = match env.step(action) {
+                Ok(s) => s,
+                Err(e) => break Err(Error::environment("step", e)),
+            };
+            steps += 1;
+            episode_return += step.reward as f64;
+            match self.observe(&current, action, step, env.observation()) {
+                Ok((sum, count)) => {
+                    loss_sum += sum;
+                    updates += count;
+                }
+                Err(e) => break Err(e),
+            }
+            if step.terminated || step.truncated {
+                break Ok((step.terminated, step.truncated));
+            }
+        };
+        self.current_observation = current;
+        let (terminated, truncated) = outcome?;
+        let report = EpisodeReport {
+            episode: self.episodes,
+            seed,
+            steps,
+            episode_return,
+            epsilon,
+            mean_loss: (updates > 0).then(|| loss_sum / updates as f64),
+            updates,
+            terminated,
+            truncated,
+            wall_time: start.elapsed(),
+            total_steps: self.total_steps,
+        };
+        self.episodes += 1;
+        Ok(report)
+    }
+
+    /// One greedy episode per seed, without learning or exploring; the agent's state is unchanged.
+    pub fn evaluate<E: Environment>(
+        &mut self,
+        env: &mut E,
+        seeds: &[u64],
+    ) -> Result<Vec<EpisodeReport>, Error> {
+        self.check_env(env)?;
+        let mut reports = Vec::with_capacity(seeds.len());
+        for (i, &seed) in seeds.iter().enumerate() {
+            let start = Instant::now();
+            env.reset(seed).map_err(|e| Error::environment("reset", e))?;
+            let (mut steps, mut episode_return) = (0u64, 0.0f64);
+            let (terminated, truncated) = loop {
+                let action = self.act_greedy(env.observation())?;
+                let step = env.step(action).map_err(|e| Error::environment("step", e))?;
+                steps += 1;
+                episode_return += step.reward as f64;
+                if step.terminated || step.truncated {
+                    break (step.terminated, step.truncated);
+                }
+            };
+            reports.push(EpisodeReport {
+                episode: i as u64,
+                seed,
+                steps,
+                episode_return,
+                epsilon: 0.0,
+                mean_loss: None,
+                updates: 0,
+                terminated,
+                truncated,
+                wall_time: start.elapsed(),
+                total_steps: self.total_steps,
+            });
+        }
+        Ok(reports)
+    }
+}

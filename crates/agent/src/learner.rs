@@ -1,0 +1,246 @@
+//! One DQN gradient step, fused: the TD target, the Huber loss and its gradient, back-propagation, the
+//! global-norm clip and the Adam update, all into buffers allocated once. Checked against candle's
+//! straightforward version ([`crate::CandleReference`]) in the tests.
+
+use crate::config::{DqnConfig, TargetUpdate};
+use crate::error::Error;
+use crate::network::{Activations, Architecture, argmax, backward, forward};
+use crate::replay::Batch;
+
+/// PyTorch's `clip_grad_norm_` adds this to the norm before dividing.
+const CLIP_EPS: f64 = 1e-6;
+
+/// The learning state: online and target parameters, Adam moments, and reusable buffers.
+#[derive(Debug, Clone)]
+pub(crate) struct Learner {
+    pub arch: Architecture,
+    pub online: Vec<f32>,
+    pub target: Vec<f32>,
+    grads: Vec<f32>,
+    adam_m: Vec<f32>,
+    adam_v: Vec<f32>,
+    adam_t: i32,
+    online_acts: Activations,
+    next_acts: Activations,
+    next_online_acts: Activations,
+    targets: Vec<f32>,
+    grad_output: Vec<f32>,
+    settings: Settings,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Settings {
+    gamma: f32,
+    huber_delta: f32,
+    max_grad_norm: Option<f64>,
+    double_dqn: bool,
+    lr: f32,
+    beta1: f32,
+    beta2: f32,
+    eps: f32,
+}
+
+impl Learner {
+    pub fn new(arch: Architecture, online: Vec<f32>, config: &DqnConfig) -> Self {
+        let n = arch.num_params();
+        let batch = config.batch_size;
+        Self {
+            target: online.clone(),
+            online,
+            grads: vec![0.0; n],
+            adam_m: vec![0.0; n],
+            adam_v: vec![0.0; n],
+            adam_t: 0,
+            online_acts: Activations::new(&arch, batch),
+            next_acts: Activations::new(&arch, batch),
+            next_online_acts: Activations::new(&arch, if config.double_dqn { batch } else { 0 }),
+            targets: vec![0.0; batch],
+            grad_output: vec![0.0; batch * arch.output_len()],
+            settings: Settings {
+                gamma: config.gamma as f32,
+                huber_delta: config.huber_delta as f32,
+                max_grad_norm: config.max_grad_norm,
+                double_dqn: config.double_dqn,
+                lr: config.learning_rate as f32,
+                beta1: config.adam_beta1 as f32,
+                beta2: config.adam_beta2 as f32,
+                eps: config.adam_eps as f32,
+            },
+            arch,
+        }
+    }
+
+    /// One gradient step on `batch`; returns the loss before the step.
+    pub fn update(&mut self, batch: &Batch) -> Result<f32, Error> {
+        let b = batch.len();
+        let n_obs = self.arch.input_len();
+        let n_act = self.arch.output_len();
+        if batch.observations.len() != b * n_obs || batch.next_observations.len() != b * n_obs {
+            return Err(Error::shape(
+                "batch observations",
+                b * n_obs,
+                batch.observations.len(),
+            ));
+        }
+        if let Some(&a) = batch.actions.iter().find(|&&a| a as usize >= n_act) {
+            return Err(Error::shape(
+                "batch action (number of actions)",
+                n_act,
+                a as usize + 1,
+            ));
+        }
+        for acts in [&mut self.online_acts, &mut self.next_acts] {
+            resize(acts, &self.arch, b);
+        }
+        if self.settings.double_dqn {
+            resize(&mut self.next_online_acts, &self.arch, b);
+        }
+        self.targets.resize(b, 0.0);
+        self.grad_output.resize(b * n_act, 0.0);
+
+        // TD targets from the target network (and the online one for double DQN).
+        self.next_acts
+            .input_mut()
+            .copy_from_slice(&batch.next_observations);
+        forward(&self.arch, &self.target, &mut self.next_acts)?;
+        let online_next = if self.settings.double_dqn {
+            self.next_online_acts
+                .input_mut()
+                .copy_from_slice(&batch.next_observations);
+            forward(&self.arch, &self.online, &mut self.next_online_acts)?;
+            Some(self.next_online_acts.output())
+        } else {
+            None
+        };
+        td_targets(
+            &batch.rewards,
+            &batch.terminated,
+            self.next_acts.output(),
+            online_next,
+            n_act,
+            self.settings.gamma,
+            &mut self.targets,
+        );
+
+        // Q(s, a), the loss and its gradient with respect to the network's outputs.
+        self.online_acts.input_mut().copy_from_slice(&batch.observations);
+        forward(&self.arch, &self.online, &mut self.online_acts)?;
+        let q = self.online_acts.output();
+        self.grad_output.fill(0.0);
+        let mut loss = 0.0f64;
+        let inv_b = 1.0 / b.max(1) as f32;
+        for k in 0..b {
+            let a = batch.actions[k] as usize;
+            let (l, g) = huber(q[k * n_act + a] - self.targets[k], self.settings.huber_delta);
+            loss += l as f64;
+            self.grad_output[k * n_act + a] = g * inv_b;
+        }
+        let loss = (loss / b.max(1) as f64) as f32;
+
+        backward(
+            &self.arch,
+            &self.online,
+            &mut self.online_acts,
+            &self.grad_output,
+            &mut self.grads,
+        )?;
+        if let Some(max_norm) = self.settings.max_grad_norm {
+            clip_grad_norm(&mut self.grads, max_norm);
+        }
+        self.adam_step();
+        Ok(loss)
+    }
+
+    /// Adam (candle's `AdamW` with zero weight decay, PyTorch's `Adam`) as one loop over all parameters.
+    fn adam_step(&mut self) {
+        self.adam_t += 1;
+        let s = self.settings;
+        let scale_m = (1.0 / (1.0 - (s.beta1 as f64).powi(self.adam_t))) as f32;
+        let scale_v = (1.0 / (1.0 - (s.beta2 as f64).powi(self.adam_t))) as f32;
+        let (one_b1, one_b2) = (1.0 - s.beta1, 1.0 - s.beta2);
+        for (((theta, m), v), &g) in self
+            .online
+            .iter_mut()
+            .zip(&mut self.adam_m)
+            .zip(&mut self.adam_v)
+            .zip(&self.grads)
+        {
+            *m = s.beta1 * *m + one_b1 * g;
+            *v = s.beta2 * *v + one_b2 * (g * g);
+            let m_hat = *m * scale_m;
+            let v_hat = *v * scale_v;
+            *theta -= s.lr * (m_hat / (v_hat.sqrt() + s.eps));
+        }
+    }
+
+    /// Moves the target network towards the online one.
+    pub fn update_target(&mut self, rule: TargetUpdate) {
+        match rule {
+            TargetUpdate::Hard { .. } => self.target.copy_from_slice(&self.online),
+            TargetUpdate::Polyak { tau, .. } => {
+                let tau = tau as f32;
+                for (t, &o) in self.target.iter_mut().zip(&self.online) {
+                    *t = tau * o + (1.0 - tau) * *t;
+                }
+            }
+        }
+    }
+
+    /// Batched forward pass of the online network over the rows in `acts` (batched acting).
+    pub fn online_q_batch(&self, acts: &mut Activations) -> Result<(), Error> {
+        forward(&self.arch, &self.online, acts)
+    }
+}
+
+fn resize(acts: &mut Activations, arch: &Architecture, batch: usize) {
+    if acts.batch != batch {
+        *acts = Activations::new(arch, batch);
+    }
+}
+
+/// The Huber loss of one TD error `diff` and its derivative:
+/// `0.5 diff^2` and `diff` when `|diff| <= delta`, else `delta (|diff| - 0.5 delta)` and
+/// `delta sign(diff)` (with `delta = 1` this is PyTorch's `smooth_l1_loss`).
+pub(crate) fn huber(diff: f32, delta: f32) -> (f32, f32) {
+    if diff.abs() <= delta {
+        (0.5 * diff * diff, diff)
+    } else {
+        (delta * (diff.abs() - 0.5 * delta), delta * diff.signum())
+    }
+}
+
+/// TD targets `r + gamma (1 - terminated) Q_target(s', a*)`, with `a* = argmax_a Q_target(s', a)`, or
+/// `argmax_a Q_online(s', a)` when `next_q_online` is given (double DQN). Truncation is not an input:
+/// a truncated transition bootstraps like any other.
+pub(crate) fn td_targets(
+    rewards: &[f32],
+    terminated: &[bool],
+    next_q_target: &[f32],
+    next_q_online: Option<&[f32]>,
+    num_actions: usize,
+    gamma: f32,
+    out: &mut [f32],
+) {
+    for (k, ((y, &r), &done)) in out.iter_mut().zip(rewards).zip(terminated).enumerate() {
+        let row = &next_q_target[k * num_actions..(k + 1) * num_actions];
+        let next_value = match next_q_online {
+            Some(online) => row[argmax(&online[k * num_actions..(k + 1) * num_actions])],
+            None => row.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+        };
+        *y = if done { r } else { r + gamma * next_value };
+    }
+}
+
+/// Scales `grads` so that their global L2 norm is at most `max_norm` (PyTorch's `clip_grad_norm_`:
+/// factor `max_norm / (norm + 1e-6)` when below 1); returns the norm before clipping.
+pub(crate) fn clip_grad_norm(grads: &mut [f32], max_norm: f64) -> f64 {
+    let norm = grads.iter().map(|&g| (g as f64) * (g as f64)).sum::<f64>().sqrt();
+    let coef = max_norm / (norm + CLIP_EPS);
+    if coef < 1.0 {
+        let coef = coef as f32;
+        for g in grads.iter_mut() {
+            *g *= coef;
+        }
+    }
+    norm
+}

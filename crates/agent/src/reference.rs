@@ -1,0 +1,197 @@
+//! The straightforward candle version of the same DQN update, kept as the reference the fused step is
+//! tested against and as the baseline of `robobo-lab bench agent`: `candle_nn::Linear` layers, the
+//! target from a forward pass, `candle_nn::loss::huber`, `backward()`, a clip over the `GradStore`,
+//! and `AdamW` with `weight_decay: 0.0` (`Optimizer::step`).
+//!
+//! candle's CPU matrix products use rayon's pool unless `RAYON_NUM_THREADS=1`; this reference is for
+//! measurements and tests, never used inside a run.
+
+use candle_core::{D, DType, Device, Module, Tensor, Var};
+use candle_nn::{AdamW, Linear, Optimizer, ParamsAdamW};
+
+use crate::config::{DqnConfig, TargetUpdate};
+use crate::dqn::Dqn;
+use crate::error::Error;
+use crate::network::Architecture;
+use crate::replay::Batch;
+
+/// The reference DQN learner on candle's tensor API.
+pub struct CandleReference {
+    arch: Architecture,
+    online: Vec<(Var, Var)>,
+    target: Vec<(Tensor, Tensor)>,
+    optimizer: AdamW,
+    config: DqnConfig,
+}
+
+impl std::fmt::Debug for CandleReference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CandleReference")
+            .field("sizes", &self.arch.sizes())
+            .finish()
+    }
+}
+
+impl CandleReference {
+    /// A reference learner holding a copy of `agent`'s online and target weights and its config
+    /// (Adam starts afresh).
+    pub fn from_dqn(agent: &Dqn) -> Result<Self, Error> {
+        let arch = agent.learner.arch.clone();
+        let config = agent.config().clone();
+        let mut online = Vec::new();
+        let mut target = Vec::new();
+        for l in 0..arch.num_layers() {
+            let (n_in, n_out) = arch.layer_dims(l);
+            let w = Var::from_slice(
+                &agent.parameters()[arch.weight_range(l)],
+                (n_out, n_in),
+                &Device::Cpu,
+            )?;
+            let b = Var::from_slice(&agent.parameters()[arch.bias_range(l)], n_out, &Device::Cpu)?;
+            online.push((w, b));
+            let tw = Tensor::from_slice(
+                &agent.target_parameters()[arch.weight_range(l)],
+                (n_out, n_in),
+                &Device::Cpu,
+            )?;
+            let tb = Tensor::from_slice(
+                &agent.target_parameters()[arch.bias_range(l)],
+                n_out,
+                &Device::Cpu,
+            )?;
+            target.push((tw, tb));
+        }
+        let vars = online.iter().flat_map(|(w, b)| [w.clone(), b.clone()]).collect();
+        let optimizer = AdamW::new(
+            vars,
+            ParamsAdamW {
+                lr: config.learning_rate,
+                beta1: config.adam_beta1,
+                beta2: config.adam_beta2,
+                eps: config.adam_eps,
+                // candle's default is 0.01 (AdamW); the paper's optimiser is plain Adam.
+                weight_decay: 0.0,
+            },
+        )?;
+        Ok(Self {
+            arch,
+            online,
+            target,
+            optimizer,
+            config,
+        })
+    }
+
+    fn mlp(layers: &[(Tensor, Tensor)], input: &Tensor) -> Result<Tensor, Error> {
+        let mut x = input.clone();
+        for (l, (w, b)) in layers.iter().enumerate() {
+            x = Linear::new(w.clone(), Some(b.clone())).forward(&x)?;
+            if l + 1 < layers.len() {
+                x = x.relu()?;
+            }
+        }
+        Ok(x)
+    }
+
+    fn online_layers(&self) -> Vec<(Tensor, Tensor)> {
+        self.online
+            .iter()
+            .map(|(w, b)| (w.as_tensor().clone(), b.as_tensor().clone()))
+            .collect()
+    }
+
+    /// Online Q-values of `rows` observations (row-major), `rows x num_actions`.
+    pub fn q_values(&self, observations: &[f32], rows: usize) -> Result<Vec<f32>, Error> {
+        let x = Tensor::from_slice(observations, (rows, self.arch.input_len()), &Device::Cpu)?;
+        Ok(Self::mlp(&self.online_layers(), &x)?
+            .flatten_all()?
+            .to_vec1::<f32>()?)
+    }
+
+    /// The greedy action for one observation through candle (forward, argmax).
+    pub fn act_greedy(&self, observation: &[f32]) -> Result<usize, Error> {
+        let x = Tensor::from_slice(observation, (1, self.arch.input_len()), &Device::Cpu)?;
+        let q = Self::mlp(&self.online_layers(), &x)?;
+        Ok(q.argmax(D::Minus1)?.flatten_all()?.to_vec1::<u32>()?[0] as usize)
+    }
+
+    /// One gradient step on `batch`, the straightforward way; returns the loss before the step.
+    pub fn update(&mut self, batch: &Batch) -> Result<f32, Error> {
+        let b = batch.len();
+        let n = self.arch.input_len();
+        let dev = &Device::Cpu;
+        let obs = Tensor::from_slice(&batch.observations, (b, n), dev)?;
+        let next_obs = Tensor::from_slice(&batch.next_observations, (b, n), dev)?;
+        let actions = Tensor::from_slice(&batch.actions, (b, 1), dev)?;
+        let rewards = Tensor::from_slice(&batch.rewards, b, dev)?;
+        let not_done: Vec<f32> = batch
+            .terminated
+            .iter()
+            .map(|&t| if t { 0.0 } else { 1.0 })
+            .collect();
+        let not_done = Tensor::from_slice(&not_done, b, dev)?;
+
+        let next_q = Self::mlp(&self.target, &next_obs)?;
+        let next_value = if self.config.double_dqn {
+            let online_next = Self::mlp(&self.online_layers(), &next_obs)?.detach();
+            let best = online_next.argmax_keepdim(1)?;
+            next_q.gather(&best, 1)?.squeeze(1)?
+        } else {
+            next_q.max(1)?
+        };
+        let target = (rewards + (next_value * not_done)?.affine(self.config.gamma, 0.0)?)?.detach();
+        let q = Self::mlp(&self.online_layers(), &obs)?
+            .gather(&actions, 1)?
+            .squeeze(1)?;
+        let loss = candle_nn::loss::huber(&q, &target, self.config.huber_delta)?;
+
+        let mut grads = loss.backward()?;
+        if let Some(max_norm) = self.config.max_grad_norm {
+            let vars: Vec<&Var> = self.online.iter().flat_map(|(w, b)| [w, b]).collect();
+            let mut total = 0.0f64;
+            for var in &vars {
+                if let Some(g) = grads.get(var.as_tensor()) {
+                    total += g.sqr()?.sum_all()?.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+                }
+            }
+            let coef = max_norm / (total.sqrt() + 1e-6);
+            if coef < 1.0 {
+                for var in &vars {
+                    if let Some(g) = grads.get(var.as_tensor()) {
+                        let scaled = g.affine(coef, 0.0)?;
+                        grads.insert(var.as_tensor(), scaled);
+                    }
+                }
+            }
+        }
+        self.optimizer.step(&grads)?;
+        Ok(loss.to_scalar::<f32>()?)
+    }
+
+    /// Moves the target network towards the online one by the configured rule.
+    pub fn update_target(&mut self) -> Result<(), Error> {
+        for ((w, b), (tw, tb)) in self.online.iter().zip(self.target.iter_mut()) {
+            match self.config.target_update {
+                TargetUpdate::Hard { .. } => {
+                    *tw = w.as_tensor().copy()?;
+                    *tb = b.as_tensor().copy()?;
+                }
+                TargetUpdate::Polyak { tau, .. } => {
+                    *tw = ((w.as_tensor() * tau)? + (&*tw * (1.0 - tau))?)?;
+                    *tb = ((b.as_tensor() * tau)? + (&*tb * (1.0 - tau))?)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The online parameters in [`Dqn::parameters`]' flat layout.
+    pub fn parameters(&self) -> Result<Vec<f32>, Error> {
+        let mut out = Vec::with_capacity(self.arch.num_params());
+        for (w, b) in &self.online {
+            out.extend(w.as_tensor().flatten_all()?.to_vec1::<f32>()?);
+            out.extend(b.as_tensor().to_vec1::<f32>()?);
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,514 @@
+//! Unit tests on hand-computed values, the fused step against candle, learning, checkpoints.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
+use crate::dqn::Dqn;
+use crate::env::{EnvStep, Environment};
+use crate::error::ErrorKind;
+use crate::learner::{clip_grad_norm, huber, td_targets};
+use crate::network::{Activations, Architecture, forward, forward_one};
+use crate::reference::CandleReference;
+use crate::replay::{Batch, ReplayBuffer, Transition};
+
+fn close(a: f32, b: f32, tol: f32) -> bool {
+    (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn huber_loss_and_gradient_by_hand() {
+    // Inside the quadratic zone: 0.5 * 0.5^2 = 0.125, gradient 0.5.
+    assert_eq!(huber(0.5, 1.0), (0.125, 0.5));
+    // At the threshold both branches agree: 0.5 and gradient 1.
+    assert_eq!(huber(1.0, 1.0), (0.5, 1.0));
+    // Linear zone: 1 * (3 - 0.5) = 2.5, gradient +1; (2 - 0.5) = 1.5, gradient -1.
+    assert_eq!(huber(3.0, 1.0), (2.5, 1.0));
+    assert_eq!(huber(-2.0, 1.0), (1.5, -1.0));
+    // delta 2: |3| > 2 -> 2 * (3 - 1) = 4, gradient 2.
+    assert_eq!(huber(3.0, 2.0), (4.0, 2.0));
+}
+
+#[test]
+fn huber_matches_candle_and_pytorch_smooth_l1() {
+    use candle_core::{Device, Tensor};
+    // torch.nn.functional.smooth_l1_loss(torch.tensor([0.5, 3.0, -2.0, 0.0]), torch.zeros(4)) = 1.03125
+    // = (0.125 + 2.5 + 1.5 + 0) / 4.
+    let diffs = [0.5f32, 3.0, -2.0, 0.0];
+    let ours: f32 = diffs.iter().map(|&d| huber(d, 1.0).0).sum::<f32>() / 4.0;
+    assert_eq!(ours, 1.03125);
+    let inp = Tensor::from_slice(&diffs, 4, &Device::Cpu).unwrap();
+    let zero = Tensor::zeros(4, candle_core::DType::F32, &Device::Cpu).unwrap();
+    let candle = candle_nn::loss::huber(&inp, &zero, 1.0)
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap();
+    assert_eq!(candle, 1.03125);
+}
+
+#[test]
+fn td_target_with_and_without_termination() {
+    // Two actions, gamma 0.5. Row 0: r = 1, Q_target(s') = [1, 3] -> 1 + 0.5 * 3 = 2.5.
+    // Row 1: terminated, r = 2 -> 2 whatever Q_target(s') = [5, 4].
+    // Row 2: r = -1, Q_target(s') = [-4, -2] -> -1 + 0.5 * -2 = -2.
+    let rewards = [1.0, 2.0, -1.0];
+    let terminated = [false, true, false];
+    let next_q = [1.0, 3.0, 5.0, 4.0, -4.0, -2.0];
+    let mut out = [0.0; 3];
+    td_targets(&rewards, &terminated, &next_q, None, 2, 0.5, &mut out);
+    assert_eq!(out, [2.5, 2.0, -2.0]);
+}
+
+#[test]
+fn double_dqn_picks_with_online_and_values_with_target() {
+    // Online argmax of s' is action 0 in row 0 and action 0 in row 2, so the target values used are
+    // Q_target(s', 0): 1 and -4 (plain DQN would take the max, 3 and -2).
+    let rewards = [1.0, 2.0, -1.0];
+    let terminated = [false, true, false];
+    let next_q_target = [1.0, 3.0, 5.0, 4.0, -4.0, -2.0];
+    let next_q_online = [9.0, 0.0, 0.0, 9.0, 7.0, 7.0]; // row 2: a tie goes to the first action
+    let mut out = [0.0; 3];
+    td_targets(
+        &rewards,
+        &terminated,
+        &next_q_target,
+        Some(&next_q_online),
+        2,
+        0.5,
+        &mut out,
+    );
+    assert_eq!(out, [1.5, 2.0, -3.0]);
+}
+
+#[test]
+fn gradient_clip_scales_to_the_max_norm() {
+    // |(3, 4)| = 5; clipping to 1 scales by 1 / (5 + 1e-6).
+    let mut g = [3.0f32, 4.0];
+    let norm = clip_grad_norm(&mut g, 1.0);
+    assert_eq!(norm, 5.0);
+    assert!(close(g[0], 0.6, 1e-6) && close(g[1], 0.8, 1e-6));
+    // Below the limit nothing changes.
+    let mut g = [3.0f32, 4.0];
+    clip_grad_norm(&mut g, 10.0);
+    assert_eq!(g, [3.0, 4.0]);
+}
+
+#[test]
+fn replay_buffer_wraps_around_and_samples_uniformly() {
+    let mut buffer = ReplayBuffer::new(1, 3);
+    for i in 0..5 {
+        let x = i as f32;
+        buffer.push(&[x], i, 10.0 * x, &[x + 0.5], i == 4).unwrap();
+    }
+    assert_eq!(buffer.len(), 3);
+    // Slots 0 and 1 were overwritten by transitions 3 and 4; slot 2 still holds transition 2.
+    let t = |x: &'static [f32], action, reward, next: &'static [f32], terminated| Transition {
+        observation: x,
+        action,
+        reward,
+        next_observation: next,
+        terminated,
+    };
+    assert_eq!(buffer.slot(0), Some(t(&[3.0], 3, 30.0, &[3.5], false)));
+    assert_eq!(buffer.slot(1), Some(t(&[4.0], 4, 40.0, &[4.5], true)));
+    assert_eq!(buffer.slot(2), Some(t(&[2.0], 2, 20.0, &[2.5], false)));
+    assert_eq!(buffer.slot(3), None);
+
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut batch = Batch::default();
+    let mut counts = [0usize; 5];
+    for _ in 0..1000 {
+        buffer.sample(3, &mut rng, &mut batch);
+        for k in 0..batch.len() {
+            // Each row is a consistent transition.
+            let a = batch.actions[k] as usize;
+            assert_eq!(batch.observations[k], a as f32);
+            assert_eq!(batch.rewards[k], 10.0 * a as f32);
+            assert_eq!(batch.next_observations[k], a as f32 + 0.5);
+            counts[a] += 1;
+        }
+    }
+    // Only transitions 2, 3, 4 remain, each drawn about 1000 of 3000 times.
+    assert_eq!(counts[0] + counts[1], 0);
+    for &c in &counts[2..] {
+        assert!((900..1100).contains(&c), "counts {counts:?}");
+    }
+    // The same seed gives the same samples.
+    let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
+    let (mut b1, mut b2) = (Batch::default(), Batch::default());
+    buffer.sample(8, &mut r1, &mut b1);
+    buffer.sample(8, &mut r2, &mut b2);
+    assert_eq!(b1.actions, b2.actions);
+}
+
+#[test]
+fn epsilon_schedule_explores_then_decays() {
+    let linear = EpsilonSchedule {
+        exploration_episodes: 2,
+        start: 1.0,
+        end: 0.1,
+        decay: Decay::Linear { steps: 100 },
+    };
+    assert_eq!(linear.value(0, 0), 1.0);
+    assert_eq!(linear.value(1, 0), 1.0);
+    assert_eq!(linear.value(2, 0), 1.0);
+    assert!((linear.value(2, 50) - 0.55).abs() < 1e-12);
+    assert!((linear.value(5, 100) - 0.1).abs() < 1e-12);
+    assert!((linear.value(5, 10_000) - 0.1).abs() < 1e-12);
+    let exponential = EpsilonSchedule {
+        decay: Decay::Exponential { steps: 100 },
+        ..linear
+    };
+    // 0.1 + 0.9 * e^-1 = 0.1 + 0.9 * 0.367879441 = 0.431091497
+    assert!((exponential.value(2, 100) - 0.431_091_497_06).abs() < 1e-9);
+    assert!((exponential.value(2, 0) - 1.0).abs() < 1e-12);
+}
+
+fn small_config() -> DqnConfig {
+    DqnConfig {
+        batch_size: 16,
+        ..Default::default()
+    }
+}
+
+fn random_batch(rng: &mut ChaCha8Rng, rows: usize, obs_len: usize, actions: u32) -> Batch {
+    use rand::Rng;
+    Batch {
+        observations: (0..rows * obs_len).map(|_| rng.random_range(-2.0..2.0)).collect(),
+        next_observations: (0..rows * obs_len).map(|_| rng.random_range(-2.0..2.0)).collect(),
+        actions: (0..rows).map(|_| rng.random_range(0..actions)).collect(),
+        rewards: (0..rows).map(|_| rng.random_range(-3.0..3.0)).collect(),
+        terminated: (0..rows).map(|_| rng.random_bool(0.3)).collect(),
+    }
+}
+
+fn assert_params_close(ours: &[f32], theirs: &[f32], tol: f32) {
+    assert_eq!(ours.len(), theirs.len());
+    let worst = ours
+        .iter()
+        .zip(theirs)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst <= tol, "largest parameter difference {worst}");
+}
+
+fn fused_matches_candle(config: DqnConfig) {
+    let (obs_len, n_act) = (7, 4);
+    let mut dqn = Dqn::new(obs_len, n_act, &config, 3).unwrap();
+    // A distinct target network, so that a mix-up of online and target shows.
+    dqn.learner.target.iter_mut().for_each(|p| *p *= 0.5);
+    let mut reference = CandleReference::from_dqn(&dqn).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for step in 0..5 {
+        let batch = random_batch(&mut rng, config.batch_size, obs_len, n_act as u32);
+        let ours = dqn.train_on_batch(&batch).unwrap();
+        let theirs = reference.update(&batch).unwrap();
+        assert!(
+            close(ours, theirs, 1e-5),
+            "step {step}: loss {ours} vs candle {theirs}"
+        );
+        assert_params_close(dqn.parameters(), &reference.parameters().unwrap(), 1e-5);
+    }
+    // And the forward passes agree, single and batched.
+    let batch = random_batch(&mut rng, 5, obs_len, n_act as u32);
+    let candle_q = reference.q_values(&batch.observations, 5).unwrap();
+    for row in 0..5 {
+        let ours = dqn
+            .q_values(&batch.observations[row * obs_len..(row + 1) * obs_len])
+            .unwrap()
+            .to_vec();
+        for (a, b) in ours.iter().zip(&candle_q[row * n_act..(row + 1) * n_act]) {
+            assert!(close(*a, *b, 1e-5), "{a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn fused_step_matches_candle_reference() {
+    fused_matches_candle(small_config());
+}
+
+#[test]
+fn fused_step_matches_candle_with_double_dqn_and_active_clipping() {
+    // A tight clip (0.05) is active on every step here. (Adam moves a parameter whose gradient is
+    // float noise by up to a full learning rate, so parameters are compared at the default rate.)
+    fused_matches_candle(DqnConfig {
+        double_dqn: true,
+        max_grad_norm: Some(0.05),
+        ..small_config()
+    });
+}
+
+#[test]
+fn fused_step_matches_candle_without_clipping() {
+    fused_matches_candle(DqnConfig {
+        max_grad_norm: None,
+        hidden_sizes: vec![128, 128],
+        batch_size: 64,
+        ..Default::default()
+    });
+}
+
+#[test]
+fn batched_greedy_actions_equal_single_ones() {
+    let (obs_len, n_act) = (5, 3);
+    let mut dqn = Dqn::new(obs_len, n_act, &DqnConfig::default(), 4).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let batch = random_batch(&mut rng, 32, obs_len, 1);
+    let mut batched = vec![0usize; 32];
+    dqn.act_greedy_batch(&batch.observations, &mut batched).unwrap();
+    for (row, &a) in batched.iter().enumerate() {
+        let single = dqn
+            .act_greedy(&batch.observations[row * obs_len..(row + 1) * obs_len])
+            .unwrap();
+        assert_eq!(single, a, "row {row}");
+    }
+    // Fast single forward vs the kernel forward: equal to 1e-5.
+    let arch = Architecture::new(obs_len, &[128, 128], n_act);
+    let mut acts = Activations::new(&arch, 32);
+    acts.input_mut().copy_from_slice(&batch.observations);
+    forward(&arch, dqn.parameters(), &mut acts).unwrap();
+    let mut scratch = [vec![0.0; 128], vec![0.0; 128]];
+    for row in 0..32 {
+        let q = forward_one(
+            &arch,
+            dqn.parameters(),
+            &batch.observations[row * obs_len..(row + 1) * obs_len],
+            &mut scratch,
+        );
+        for (a, b) in q.iter().zip(&acts.output()[row * n_act..(row + 1) * n_act]) {
+            assert!(close(*a, *b, 1e-5));
+        }
+    }
+}
+
+/// A corridor of `len` cells, observed one-hot; action 1 moves right, 0 moves left (walls hold).
+/// Reaching the last cell gives +1 and terminates; every episode is truncated after 20 steps.
+/// Greedy optimum: `len - 1` steps, return 1.
+struct Chain {
+    len: usize,
+    pos: usize,
+    steps: u32,
+    obs: Vec<f32>,
+}
+
+impl Chain {
+    fn new(len: usize) -> Self {
+        Self {
+            len,
+            pos: 0,
+            steps: 0,
+            obs: vec![0.0; len],
+        }
+    }
+    fn observe(&mut self) {
+        self.obs.fill(0.0);
+        self.obs[self.pos] = 1.0;
+    }
+}
+
+impl Environment for Chain {
+    type Error = std::convert::Infallible;
+    fn observation_len(&self) -> usize {
+        self.len
+    }
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, _seed: u64) -> Result<(), Self::Error> {
+        self.pos = 0;
+        self.steps = 0;
+        self.observe();
+        Ok(())
+    }
+    fn observation(&self) -> &[f32] {
+        &self.obs
+    }
+    fn step(&mut self, action: usize) -> Result<EnvStep, Self::Error> {
+        self.steps += 1;
+        self.pos = if action == 1 {
+            (self.pos + 1).min(self.len - 1)
+        } else {
+            self.pos.saturating_sub(1)
+        };
+        self.observe();
+        let goal = self.pos == self.len - 1;
+        Ok(EnvStep {
+            reward: if goal { 1.0 } else { 0.0 },
+            terminated: goal,
+            truncated: !goal && self.steps >= 20,
+        })
+    }
+}
+
+fn chain_config() -> DqnConfig {
+    DqnConfig {
+        learning_rate: 1e-3,
+        batch_size: 32,
+        buffer_size: 5_000,
+        learning_starts: 200,
+        train_frequency: 1,
+        target_update: TargetUpdate::Hard { every_steps: 100 },
+        epsilon: EpsilonSchedule {
+            exploration_episodes: 10,
+            start: 1.0,
+            end: 0.05,
+            decay: Decay::Linear { steps: 1_000 },
+        },
+        ..Default::default()
+    }
+}
+
+#[test]
+fn learns_the_chain_within_3000_steps() {
+    let mut env = Chain::new(6);
+    let mut dqn = Dqn::new(6, 2, &chain_config(), 5).unwrap();
+    let mut episode = 0;
+    while dqn.total_steps() < 3_000 {
+        dqn.run_episode(&mut env, episode).unwrap();
+        episode += 1;
+    }
+    // Greedy: straight to the goal, 5 steps, return 1.
+    let reports = dqn.evaluate(&mut env, &[0, 1, 2]).unwrap();
+    for report in &reports {
+        assert!(report.terminated, "{report:?}");
+        assert_eq!(report.steps, 5);
+        assert_eq!(report.episode_return, 1.0);
+    }
+}
+
+#[test]
+fn training_is_deterministic_from_the_seed() {
+    let run = |seed| {
+        let mut env = Chain::new(6);
+        let mut dqn = Dqn::new(6, 2, &chain_config(), seed).unwrap();
+        let reports: Vec<_> = (0..30)
+            .map(|e| {
+                let r = dqn.run_episode(&mut env, e).unwrap();
+                (r.steps, r.episode_return, r.epsilon, r.mean_loss, r.updates)
+            })
+            .collect();
+        (reports, dqn.parameters().to_vec())
+    };
+    let (a, pa) = run(8);
+    let (b, pb) = run(8);
+    assert_eq!(a, b);
+    assert_eq!(pa, pb);
+    let (c, _) = run(9);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn pure_exploration_episodes_use_epsilon_one_and_truncation_bootstraps() {
+    let mut env = Chain::new(30); // too long to reach in 20 steps: every episode truncates
+    let mut dqn = Dqn::new(30, 2, &chain_config(), 1).unwrap();
+    for e in 0..10 {
+        let report = dqn.run_episode(&mut env, e).unwrap();
+        assert_eq!(report.epsilon, 1.0);
+        assert!(report.truncated && !report.terminated);
+    }
+    // Truncated transitions are stored as not terminated, so their target bootstraps.
+    let buffer = dqn.replay_buffer();
+    assert_eq!(buffer.len(), 200);
+    assert!((0..200).all(|i| !buffer.slot(i).unwrap().terminated));
+    // The decay starts after the tenth episode.
+    assert_eq!(dqn.epsilon(), 1.0);
+    dqn.run_episode(&mut env, 10).unwrap();
+    assert!((dqn.epsilon() - (1.0 - 0.95 * 20.0 / 1000.0)).abs() < 1e-12);
+}
+
+#[test]
+fn checkpoint_round_trip_chooses_the_same_actions() {
+    let mut env = Chain::new(6);
+    let mut dqn = Dqn::new(6, 2, &chain_config(), 5).unwrap();
+    for e in 0..40 {
+        dqn.run_episode(&mut env, e).unwrap();
+    }
+    let dir = std::env::temp_dir().join(format!("agent-checkpoint-{}", std::process::id()));
+    dqn.save(&dir).unwrap();
+    let mut loaded = Dqn::load(&dir, 123).unwrap();
+    assert_eq!(loaded.parameters(), dqn.parameters());
+    assert_eq!(loaded.target_parameters(), dqn.target_parameters());
+    assert_eq!(loaded.config(), dqn.config());
+    assert_eq!(loaded.total_steps(), dqn.total_steps());
+    assert_eq!(loaded.epsilon(), dqn.epsilon());
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let probe = random_batch(&mut rng, 50, 6, 1);
+    for row in probe.observations.chunks_exact(6) {
+        assert_eq!(loaded.act_greedy(row).unwrap(), dqn.act_greedy(row).unwrap());
+        assert_eq!(loaded.q_values(row).unwrap(), dqn.q_values(row).unwrap());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    // A missing checkpoint is an I/O error naming the file.
+    let err = Dqn::load(&dir, 0).unwrap_err();
+    assert!(matches!(err.kind(), ErrorKind::Io { .. }));
+    assert!(err.to_string().contains("agent.ron"), "{err}");
+}
+
+#[test]
+fn config_errors_name_file_line_column_and_field() {
+    let err = DqnConfig::from_ron_str("(\n  gamma: 0.9,\n  gama: 0.5,\n)", "agents/x.ron").unwrap_err();
+    let text = err.to_string();
+    assert!(text.starts_with("agents/x.ron:3:"), "{text}");
+    assert!(text.contains("gama"), "{text}");
+    let err = DqnConfig::from_ron_str("(epsilon: (end: 1.5))", "agents/y.ron").unwrap_err();
+    assert!(matches!(
+        err.kind(),
+        ErrorKind::InvalidConfig {
+            field: "epsilon.end",
+            ..
+        }
+    ));
+    assert!(err.to_string().contains("agents/y.ron"), "{err}");
+    let err = DqnConfig::from_ron_str("(buffer_size: 10, batch_size: 64)", "z.ron").unwrap_err();
+    assert!(matches!(
+        err.kind(),
+        ErrorKind::InvalidConfig {
+            field: "buffer_size",
+            ..
+        }
+    ));
+    // A partial file takes the defaults for the rest.
+    let config = DqnConfig::from_ron_str(
+        "(double_dqn: true, target_update: Polyak(tau: 0.01, every_steps: 1))",
+        "p.ron",
+    )
+    .unwrap();
+    assert!(config.double_dqn);
+    assert_eq!(
+        config.target_update,
+        TargetUpdate::Polyak {
+            tau: 0.01,
+            every_steps: 1
+        }
+    );
+    assert_eq!(config.batch_size, 128);
+}
+
+#[test]
+fn shipped_agent_configs_load() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/agents");
+    let default = DqnConfig::from_path(dir.join("default.ron")).unwrap();
+    assert_eq!(default, DqnConfig::default());
+    let quick = DqnConfig::from_path(dir.join("quick.ron")).unwrap();
+    assert!(quick.epsilon.exploration_episodes < default.epsilon.exploration_episodes);
+}
+
+#[test]
+fn wrong_observation_length_is_an_error() {
+    let mut dqn = Dqn::new(4, 2, &DqnConfig::default(), 0).unwrap();
+    let err = dqn.act_greedy(&[0.0; 3]).unwrap_err();
+    assert!(
+        matches!(
+            err.kind(),
+            ErrorKind::Shape {
+                expected: 4,
+                found: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let mut env = Chain::new(6);
+    assert!(dqn.run_episode(&mut env, 0).is_err());
+}
