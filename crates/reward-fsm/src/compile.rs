@@ -221,12 +221,7 @@ impl Compiler<'_, '_> {
                 self.loc.origin,
                 self.loc.inside(text, e.offset),
                 Some(context.to_string()),
-                format!(
-                    "{prefix}{} (column {} of \"{}\")",
-                    e.message,
-                    e.offset + 1,
-                    source
-                ),
+                format!("{prefix}{} (column {} of {source:?})", e.message, e.offset + 1),
             )
         })?;
         if let Some((want, role)) = want
@@ -245,10 +240,9 @@ impl Compiler<'_, '_> {
                 self.loc.inside(text, 0),
                 Some(context.to_string()),
                 format!(
-                    "type mismatch: {role} needs {}, found {} (\"{}\")",
+                    "type mismatch: {role} needs {}, found {} ({source:?})",
                     article(want),
                     article(ty),
-                    source
                 ),
             ));
         }
@@ -268,9 +262,9 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
             .find(|(n, _)| n == name && n.ordinal != name.ordinal)
         {
             if first.0.ordinal < name.ordinal {
-                let line = loc
-                    .at(&first.0)
-                    .map_or(String::new(), |p| format!(" (first declared on line {})", p.line));
+                let line = loc.at(&first.0).map_or(String::new(), |p| {
+                    format!(" (first declared at {}:{})", p.line, p.column)
+                });
                 return Err(loc.error(
                     ErrorKind::DuplicateName,
                     name,
@@ -314,9 +308,9 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
     }
     for (i, phase) in spec.phases.iter().enumerate() {
         if let Some(first) = spec.phases[..i].iter().find(|p| p.name == phase.name) {
-            let line = loc
-                .at(&first.name)
-                .map_or(String::new(), |p| format!(" (first declared on line {})", p.line));
+            let line = loc.at(&first.name).map_or(String::new(), |p| {
+                format!(" (first declared at {}:{})", p.line, p.column)
+            });
             return Err(loc.error(
                 ErrorKind::DuplicateName,
                 &phase.name,
@@ -353,9 +347,9 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
     let mut rule_texts: Vec<&Text> = Vec::new();
     let check_rule_name = |name: &'_ Text, context: &str, texts: &mut Vec<&Text>| -> Result<(), Error> {
         if let Some(first) = texts.iter().find(|t| **t == name) {
-            let line = loc
-                .at(first)
-                .map_or(String::new(), |p| format!(" (first used on line {})", p.line));
+            let line = loc.at(first).map_or(String::new(), |p| {
+                format!(" (first used at {}:{})", p.line, p.column)
+            });
             return Err(loc.error(
                 ErrorKind::DuplicateName,
                 name,

@@ -350,7 +350,7 @@ impl Scope<'_> {
                     _ => Err(CheckError {
                         kind: CheckErrorKind::InvalidArgument,
                         offset: args[1].start,
-                        message: "the weight of `ema` must be a constant in (0, 1]".into(),
+                        message: "the smoothing factor of `ema` must be a constant in (0, 1]".into(),
                     }),
                 }
             }
