@@ -4,4 +4,11 @@
 //! modules and reports errors.
 
 pub mod bench;
+mod error;
+pub mod grid;
+pub mod progress;
 pub mod report;
+pub mod scenarios;
+pub mod shaped_task;
+
+pub use error::{Error, Result};

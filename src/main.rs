@@ -1,8 +1,12 @@
 //! The `robobo-lab` command line.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
+use robobo_lab::grid::{self, GridOptions, Shard};
+use robobo_lab::scenarios::Scenarios;
 
 /// Reward-shaping research on a simulated Robobo.
 #[derive(Debug, Parser)]
@@ -14,6 +18,28 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the grid: every reward function on every task over several seeds, then write the report.
+    Grid(GridArgs),
+    /// Train one cell from one seed (a grid of one run) into `--out`.
+    Train(TrainArgs),
+    /// Evaluate a trained run's checkpoint greedily on fresh seeds.
+    Eval {
+        /// The run's directory (with `config.ron` and `checkpoint/`), e.g.
+        /// `runs/quick/runs/collect__observation__s0`.
+        run: PathBuf,
+        /// Greedy episodes to run.
+        #[arg(long, default_value_t = 10)]
+        episodes: u32,
+    },
+    /// Join the results of grid slices (`--shard K/N` runs) into one directory and write its report.
+    Merge {
+        /// Where the merged grid is written.
+        #[arg(long)]
+        out: PathBuf,
+        /// The slices' output directories.
+        #[arg(required = true)]
+        slices: Vec<PathBuf>,
+    },
     /// Measure a crate's hot paths; prints one `name value unit` line per figure (medians).
     Bench {
         /// Which crate to measure.
@@ -22,6 +48,65 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         runs: usize,
     },
+}
+
+#[derive(Debug, clap::Args)]
+struct GridArgs {
+    /// The grid preset: a name under `scenarios/grids/` (quick, paper, smoke) or a path to a .ron file.
+    #[arg(long, default_value = "quick")]
+    preset: String,
+    /// The output directory; default `runs/<preset>`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue an interrupted grid: finished runs are kept, unfinished ones redone.
+    #[arg(long, conflicts_with = "overwrite")]
+    resume: bool,
+    /// Delete the results already in the output directory and start over.
+    #[arg(long)]
+    overwrite: bool,
+    /// Run slice K of N of the grid (for a cluster's job array); join the slices with `merge`.
+    #[arg(long, default_value = "1/1")]
+    shard: Shard,
+    /// Runs at once, one thread each; default: the number of cores.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Where task, reward, agent and grid names are looked up.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+}
+
+#[derive(Debug, clap::Args)]
+struct TrainArgs {
+    /// The task: a name under `scenarios/tasks/` or a path.
+    #[arg(long)]
+    task: String,
+    /// The reward machine: a name under `scenarios/rewards/` or a path.
+    #[arg(long)]
+    reward: String,
+    /// Append the machine's one-hot phase to the observation.
+    #[arg(long)]
+    phase_observation: bool,
+    /// The agent settings: a name under `scenarios/agents/` or a path.
+    #[arg(long, default_value = "quick")]
+    agent: String,
+    /// Training episodes.
+    #[arg(long, default_value_t = 100)]
+    episodes: u32,
+    /// Greedy evaluation episodes after training.
+    #[arg(long, default_value_t = 10)]
+    eval_episodes: u32,
+    /// The run's seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The output directory (the run is written under `<out>/runs/`).
+    #[arg(long, default_value = "runs/train")]
+    out: PathBuf,
+    /// Delete earlier results in the output directory.
+    #[arg(long)]
+    overwrite: bool,
+    /// Where names are looked up.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -44,6 +129,17 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Grid(args) => run_grid(args)?,
+        Command::Train(args) => train(args)?,
+        Command::Eval { run, episodes } => {
+            let report = grid::evaluate_run_dir(&run, episodes)?;
+            println!("{report}");
+        }
+        Command::Merge { out, slices } => {
+            let results = grid::merge(&slices, &out)?;
+            println!("merged {} runs into {}", results.len(), out.display());
+            println!("report: {}", out.join("report.html").display());
+        }
         Command::Bench { target, runs } => {
             let figures = match target {
                 BenchTarget::Fsm => robobo_lab::bench::fsm::run(runs)?,
@@ -54,6 +150,72 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{figure}");
             }
         }
+    }
+    Ok(())
+}
+
+fn jobs(requested: Option<usize>) -> usize {
+    requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+fn run_grid(args: GridArgs) -> anyhow::Result<()> {
+    let scenarios = Scenarios::new(&args.scenarios);
+    let path = scenarios.resolve(robobo_lab::scenarios::Kind::Grid, &args.preset)?;
+    let preset = grid::Preset::load(&path)?;
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("runs").join(&preset.name));
+    let options = GridOptions {
+        out,
+        shard: args.shard,
+        resume: args.resume,
+        overwrite: args.overwrite,
+        jobs: jobs(args.jobs),
+    };
+    let validated = grid::validate(preset, &scenarios)?;
+    let outcome = robobo_lab::progress::run_grid_with_progress(&validated, &options)?;
+    println!(
+        "{} runs finished ({} now, {} kept from before); report: {}",
+        outcome.results.len(),
+        outcome.ran,
+        outcome.kept,
+        options.out.join("report.html").display()
+    );
+    Ok(())
+}
+
+fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let scenarios = Scenarios::new(&args.scenarios);
+    let reward = grid::RewardVariant {
+        machine: args.reward.clone(),
+        phase_observation: args.phase_observation,
+    };
+    let preset = grid::Preset {
+        name: "train".into(),
+        path: PathBuf::from("(command line)"),
+        file: grid::PresetFile {
+            tasks: vec![args.task.clone()],
+            rewards: vec![reward],
+            seeds: 1,
+            first_seed: args.seed,
+            agent: args.agent.clone(),
+            episodes: [(args.task.clone(), args.episodes)].into_iter().collect(),
+            eval_episodes: args.eval_episodes,
+            gifs: true,
+        },
+    };
+    let validated = grid::validate(preset, &scenarios)?;
+    let options = GridOptions {
+        out: args.out.clone(),
+        shard: Shard::WHOLE,
+        resume: false,
+        overwrite: args.overwrite,
+        jobs: 1,
+    };
+    let outcome = robobo_lab::progress::run_grid_with_progress(&validated, &options)
+        .with_context(|| format!("training into {}", args.out.display()))?;
+    for result in &outcome.results {
+        println!("{}", grid::describe(result));
     }
     Ok(())
 }

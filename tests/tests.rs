@@ -1,3 +1,5 @@
 //! The root integration tests: one binary (faster links on two cores), one module per concern.
 
+mod grid;
 mod report;
+mod scenarios;

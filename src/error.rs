@@ -1,0 +1,83 @@
+//! The runner's error type: what went wrong, naming the file, the field, or the valid choices.
+
+use std::path::PathBuf;
+
+/// An error of the experiment runner. Its message says what is wrong and, where it can, what would be right.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A RON file of the runner (a grid preset) does not parse or is invalid.
+    #[error("{path}:{line}:{column}: {message}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line of the fault.
+        line: usize,
+        /// 1-based column of the fault.
+        column: usize,
+        /// What is wrong, naming the field at fault.
+        message: String,
+    },
+    /// A name (task, reward, agent, preset) that names no file, with the names that do.
+    #[error("unknown {kind} {name:?} (known: {known}); or give a path to a .ron file")]
+    UnknownName {
+        /// What kind of thing was named: "task", "reward", "agent", "preset".
+        kind: &'static str,
+        /// The name given.
+        name: String,
+        /// The valid names, comma-separated.
+        known: String,
+    },
+    /// Something about the combination of files or options is wrong (e.g. a machine needs a signal the task
+    /// does not provide).
+    #[error("{0}")]
+    Invalid(String),
+    /// An error of the simulator, with the context of the run.
+    #[error("{context}: {source}")]
+    Sim {
+        /// Which run or file.
+        context: String,
+        /// The simulator's error.
+        source: robobo_sim::SimError,
+    },
+    /// An error of a reward machine, with the context of the run.
+    #[error("{context}: {source}")]
+    Machine {
+        /// Which run or file.
+        context: String,
+        /// The machine's error.
+        source: reward_fsm::Error,
+    },
+    /// The report could not be written.
+    #[error("report: {0}")]
+    Report(#[from] crate::report::ReportError),
+    /// An error of the learner, with the context of the run.
+    #[error("{context}: {source}")]
+    Agent {
+        /// Which run or file.
+        context: String,
+        /// The agent's error.
+        source: agent::Error,
+    },
+}
+
+/// The runner's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

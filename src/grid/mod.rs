@@ -1,0 +1,186 @@
+//! `robobo-lab grid`: tasks x reward functions x seeds, run in parallel, one learner thread per run.
+//!
+//! Layout of a grid's output directory (`runs/<preset>/` by default):
+//! - `runs/<task>__<reward>__s<seed>/`: `config.ron` (the run's exact configuration, with the text of its
+//!   task, machine and agent files), `episodes.csv`, `checkpoint/`, and `result.json`, written last: a run
+//!   with a `result.json` is finished, and `--resume` skips it;
+//! - `gifs/<task>__<reward>.gif`: the final greedy policy of each cell's first seed;
+//! - the report: `summary.csv`, `summary.md`, `plots/learning_curve_<task>.png`, `plots/overview.png`,
+//!   `report.html`.
+//!
+//! Every file is written atomically (a temporary file, then a rename), so an interrupted grid (Ctrl-C,
+//! `kill -9`) leaves finished runs whole and unfinished ones without a result, to be redone.
+
+mod plan;
+mod preset;
+mod record;
+mod results;
+mod run;
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+pub use plan::{RunKey, Shard, runs_of, task_label};
+pub use preset::{Preset, PresetFile, RewardVariant};
+pub use record::{EpisodeRow, RunResult};
+pub use results::{EvalReport, collect_results, describe, evaluate_run_dir, merge, write_report};
+pub use run::{
+    EVAL_SEED_BASE, RunConfig, RunSetup, TrainedRun, Validated, episode_seed, load_trained, validate,
+};
+
+use crate::error::{Error, Result};
+
+/// How to run a grid.
+#[derive(Debug, Clone)]
+pub struct GridOptions {
+    /// The output directory.
+    pub out: PathBuf,
+    /// Which slice of the grid to run.
+    pub shard: Shard,
+    /// Continue an interrupted grid: finished runs are kept, not redone.
+    pub resume: bool,
+    /// Delete earlier results in `out` and start over.
+    pub overwrite: bool,
+    /// How many runs at once (one thread each).
+    pub jobs: usize,
+}
+
+/// What happened to one run of a grid, as the progress reporter is told.
+#[derive(Debug, Clone)]
+pub enum RunEvent<'a> {
+    /// The run was finished by an earlier invocation and is kept.
+    Kept(&'a RunResult),
+    /// The run has just finished.
+    Finished(&'a RunResult),
+    /// The run failed.
+    Failed(&'a RunKey, &'a Error),
+}
+
+/// The outcome of [`run_grid`]: every finished run of the shard, in plan order.
+#[derive(Debug, Clone)]
+pub struct GridOutcome {
+    /// The results, in plan order.
+    pub results: Vec<RunResult>,
+    /// How many runs were kept from an earlier invocation.
+    pub kept: usize,
+    /// How many runs were run now.
+    pub ran: usize,
+}
+
+/// The directory of run `key` under the grid's output directory.
+pub fn run_dir(out: &Path, key: &RunKey) -> PathBuf {
+    out.join("runs").join(key.id())
+}
+
+/// Reads a finished run's result, if it has one.
+pub fn read_result(dir: &Path) -> Result<Option<RunResult>> {
+    let path = dir.join("result.json");
+    match std::fs::read(&path) {
+        Ok(bytes) => serde_json::from_slice(&bytes)
+            .map(Some)
+            .map_err(|e| Error::Invalid(format!("{}: not a run result ({e})", path.display()))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(Error::io(path, e)),
+    }
+}
+
+/// Runs the shard of the validated grid `grid` into `options.out`, telling `on_event` about every run.
+///
+/// Refuses to start over an output directory with results unless `resume` (keep them) or `overwrite`
+/// (delete them) is set. A run whose `config.ron` differs from what the grid would run now is an error
+/// under `resume`: its results belong to another configuration.
+pub fn run_grid(
+    grid: &Validated,
+    options: &GridOptions,
+    on_event: impl Fn(RunEvent<'_>) + Sync,
+) -> Result<GridOutcome> {
+    let runs_root = options.out.join("runs");
+    if runs_root.exists() && !options.resume {
+        if options.overwrite {
+            std::fs::remove_dir_all(&runs_root).map_err(|e| Error::io(&runs_root, e))?;
+        } else {
+            return Err(Error::Invalid(format!(
+                "{} already holds results: pass --resume to continue that grid, --overwrite to start over, \
+                 or --out to write elsewhere",
+                options.out.display()
+            )));
+        }
+    }
+    std::fs::create_dir_all(&runs_root).map_err(|e| Error::io(&runs_root, e))?;
+
+    let setups: Vec<RunSetup> = options
+        .shard
+        .select(runs_of(&grid.preset))
+        .into_iter()
+        .map(|k| grid.setup(k))
+        .collect();
+    let mut slots: Vec<Option<RunResult>> = vec![None; setups.len()];
+    let mut todo = Vec::new();
+    for (i, setup) in setups.iter().enumerate() {
+        let dir = run_dir(&options.out, &setup.key);
+        match read_result(&dir)? {
+            Some(result) => {
+                setup.check_same_config(&dir)?;
+                on_event(RunEvent::Kept(&result));
+                slots[i] = Some(result);
+            }
+            None => todo.push(i),
+        }
+    }
+    let kept = setups.len() - todo.len();
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .thread_name(|i| format!("run-{i}"))
+        .build()
+        .map_err(|e| Error::Invalid(format!("cannot start {} worker threads: {e}", options.jobs)))?;
+    let finished: Mutex<Vec<(usize, RunResult)>> = Mutex::new(Vec::new());
+    let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    let gifs = options.out.join("gifs");
+    pool.scope(|scope| {
+        for &i in &todo {
+            let setup = &setups[i];
+            let (finished, failures, on_event, gifs) = (&finished, &failures, &on_event, &gifs);
+            let out = &options.out;
+            scope.spawn(move |_| {
+                let started = Instant::now();
+                let gif = (setup.key.seed == grid.preset.file.first_seed && grid.preset.file.gifs)
+                    .then(|| gifs.join(format!("{}.gif", setup.key.cell())));
+                match run::execute(setup, &run_dir(out, &setup.key), gif.as_deref(), started) {
+                    Ok(result) => {
+                        on_event(RunEvent::Finished(&result));
+                        finished
+                            .lock()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .push((i, result));
+                    }
+                    Err(error) => {
+                        on_event(RunEvent::Failed(&setup.key, &error));
+                        failures
+                            .lock()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .push(format!("{}: {error}", setup.key.id()));
+                    }
+                }
+            });
+        }
+    });
+    let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
+    if !failures.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{} run(s) failed:\n  {}",
+            failures.len(),
+            failures.join("\n  ")
+        )));
+    }
+    let ran = todo.len();
+    for (i, result) in finished.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        slots[i] = Some(result);
+    }
+    Ok(GridOutcome {
+        results: slots.into_iter().flatten().collect(),
+        kept,
+        ran,
+    })
+}

@@ -1,0 +1,202 @@
+//! Grid presets (`scenarios/grids/*.ron`): which tasks, reward functions and seeds, and how long to train.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// A grid preset as written in its RON file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PresetFile {
+    /// The tasks, by name (`scenarios/tasks/<name>.ron`) or path.
+    pub tasks: Vec<String>,
+    /// The reward functions: a reward machine each, optionally with its phase appended to the observation.
+    pub rewards: Vec<RewardVariant>,
+    /// How many seeds per cell: seeds `first_seed .. first_seed + seeds`.
+    pub seeds: u64,
+    /// The first seed.
+    #[serde(default)]
+    pub first_seed: u64,
+    /// The agent settings, by name (`scenarios/agents/<name>.ron`) or path.
+    pub agent: String,
+    /// Training episodes per task (every task must be listed).
+    pub episodes: BTreeMap<String, u32>,
+    /// Greedy evaluation episodes after training; the final task metric is their mean.
+    pub eval_episodes: u32,
+    /// Whether to render a GIF of each cell's final greedy policy (seed `first_seed`).
+    #[serde(default = "default_true")]
+    pub gifs: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// One column of the grid: a reward machine, and whether the agent also sees the machine's phase.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardVariant {
+    /// The reward machine, by name (`scenarios/rewards/<name>.ron`) or path.
+    pub machine: String,
+    /// Append the machine's one-hot phase to the observation (a phase-dependent reward is not Markov in the
+    /// observation alone; this variant shows whether that matters).
+    #[serde(default)]
+    pub phase_observation: bool,
+}
+
+impl RewardVariant {
+    /// The label of this variant in results: the machine's name, with `_with_phase` when the phase is observed.
+    pub fn label(&self) -> String {
+        let name = Path::new(&self.machine)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or(&self.machine);
+        if self.phase_observation {
+            format!("{name}_with_phase")
+        } else {
+            name.to_string()
+        }
+    }
+}
+
+/// A validated preset: every list non-empty, every task has an episode count.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Preset {
+    /// The preset's name (its file stem).
+    pub name: String,
+    /// The file it came from.
+    pub path: PathBuf,
+    /// What the file says.
+    pub file: PresetFile,
+}
+
+impl Preset {
+    /// Reads and validates the preset at `path`.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates a preset's text; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let file: PresetFile = ron::Options::default().from_str(text).map_err(|e| Error::File {
+            path: path.to_path_buf(),
+            line: e.span.start.line,
+            column: e.span.start.col,
+            message: e.code.to_string(),
+        })?;
+        let invalid = |field: &str, message: String| Error::File {
+            path: path.to_path_buf(),
+            line: line_of_field(text, field),
+            column: 1,
+            message: format!("field `{field}`: {message}"),
+        };
+        if file.tasks.is_empty() {
+            return Err(invalid("tasks", "lists no task".into()));
+        }
+        if file.rewards.is_empty() {
+            return Err(invalid("rewards", "lists no reward machine".into()));
+        }
+        if file.seeds == 0 {
+            return Err(invalid("seeds", "must be at least 1".into()));
+        }
+        if file.eval_episodes == 0 {
+            return Err(invalid("eval_episodes", "must be at least 1".into()));
+        }
+        for task in &file.tasks {
+            match file.episodes.get(task) {
+                None => {
+                    return Err(invalid(
+                        "episodes",
+                        format!("gives no episode count for task {task:?}"),
+                    ));
+                }
+                Some(0) => return Err(invalid("episodes", format!("task {task:?} has 0 episodes"))),
+                Some(_) => {}
+            }
+        }
+        if let Some(extra) = file.episodes.keys().find(|k| !file.tasks.contains(k)) {
+            return Err(invalid(
+                "episodes",
+                format!(
+                    "names task {extra:?}, which is not in `tasks` ({})",
+                    file.tasks.join(", ")
+                ),
+            ));
+        }
+        let mut labels: Vec<String> = file.rewards.iter().map(RewardVariant::label).collect();
+        labels.sort();
+        if let Some(pair) = labels.windows(2).find(|w| w[0] == w[1]) {
+            return Err(invalid("rewards", format!("lists {:?} twice", pair[0])));
+        }
+        let name = crate::scenarios::stem(path);
+        Ok(Self {
+            name,
+            path: path.to_path_buf(),
+            file,
+        })
+    }
+}
+
+/// The 1-based line where `field:` first appears, or 1: enough to point a person at the field.
+fn line_of_field(text: &str, field: &str) -> usize {
+    let key = format!("{field}:");
+    text.lines()
+        .position(|line| line.trim_start().starts_with(&key))
+        .map_or(1, |i| i + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"(
+        tasks: ["avoid", "collect"],
+        rewards: [(machine: "ground_truth"), (machine: "state_machine", phase_observation: true)],
+        seeds: 2,
+        agent: "quick",
+        episodes: {"avoid": 10, "collect": 20},
+        eval_episodes: 3,
+    )"#;
+
+    #[test]
+    fn a_good_preset_loads_with_defaults() {
+        let preset = Preset::parse(GOOD, Path::new("grids/tiny.ron")).unwrap();
+        assert_eq!(preset.name, "tiny");
+        assert_eq!(preset.file.first_seed, 0);
+        assert!(preset.file.gifs);
+        let labels: Vec<String> = preset.file.rewards.iter().map(RewardVariant::label).collect();
+        assert_eq!(labels, ["ground_truth", "state_machine_with_phase"]);
+    }
+
+    #[test]
+    fn a_missing_episode_count_names_the_field_and_task() {
+        let text = GOOD.replace(r#""collect": 20"#, "");
+        let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
+        assert_eq!(
+            error,
+            r#"g.ron:6:1: field `episodes`: gives no episode count for task "collect""#
+        );
+    }
+
+    #[test]
+    fn an_unknown_field_is_a_ron_error_with_its_position() {
+        let text = GOOD.replace("seeds: 2,", "seedz: 2,");
+        let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
+        assert!(error.starts_with("g.ron:4:"), "{error}");
+        assert!(error.contains("seedz"), "{error}");
+    }
+
+    #[test]
+    fn a_reward_listed_twice_is_refused() {
+        let text = GOOD.replace(
+            r#"(machine: "state_machine", phase_observation: true)"#,
+            r#"(machine: "ground_truth")"#,
+        );
+        let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
+        assert_eq!(error, r#"g.ron:3:1: field `rewards`: lists "ground_truth" twice"#);
+    }
+}

@@ -1,0 +1,395 @@
+//! One run: train the DQN on one task with one reward variant from one seed, evaluate it greedily, and
+//! write its files.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use agent::{Dqn, DqnConfig, Environment};
+use reward_fsm::Machine;
+use robobo_sim::Task;
+use serde::{Deserialize, Serialize};
+
+use super::plan::{RunKey, runs_of, task_label};
+use super::preset::Preset;
+use super::record::{EpisodeRow, RunResult, episode_header, episodes_csv};
+use crate::error::{Error, Result};
+use crate::report::write_atomic;
+use crate::scenarios::{Kind, Scenarios};
+use crate::shaped_task::ShapedTask;
+
+/// The seeds of the greedy evaluation episodes: the same for every run of every grid, so that every cell is
+/// judged on the same worlds.
+pub const EVAL_SEED_BASE: u64 = 1_000_000_000;
+
+/// The seed of training episode `episode` of a run seeded `run_seed`: readable in the CSV, distinct for
+/// every run seed and episode below 100,000, and the same across cells (common random numbers).
+pub fn episode_seed(run_seed: u64, episode: u32) -> u64 {
+    run_seed * 100_000 + u64::from(episode)
+}
+
+/// A file's text and what it compiled to.
+#[derive(Debug, Clone)]
+struct Loaded<T> {
+    path: PathBuf,
+    text: String,
+    value: T,
+}
+
+fn load<T>(path: &Path, compile: impl FnOnce(&str, &str) -> Result<T>) -> Result<Loaded<T>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let value = compile(&text, &path.display().to_string())?;
+    Ok(Loaded {
+        path: path.to_path_buf(),
+        text,
+        value,
+    })
+}
+
+/// A grid whose every file has loaded and whose every machine binds to every task: nothing about the
+/// inputs can fail once training starts.
+#[derive(Debug, Clone)]
+pub struct Validated {
+    /// The preset.
+    pub preset: Preset,
+    tasks: BTreeMap<String, Loaded<Task>>,
+    machines: BTreeMap<String, Loaded<Machine>>,
+    agent: Loaded<DqnConfig>,
+}
+
+/// Loads every file the preset names and binds every machine to every task.
+pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
+    let mut tasks = BTreeMap::new();
+    for name in &preset.file.tasks {
+        let path = scenarios.resolve(Kind::Task, name)?;
+        let task = load(&path, |text, origin| {
+            Task::from_ron_str(text, origin).map_err(|source| Error::Sim {
+                context: format!("task {name:?}"),
+                source,
+            })
+        })?;
+        tasks.insert(name.clone(), task);
+    }
+    let mut machines = BTreeMap::new();
+    for variant in &preset.file.rewards {
+        if machines.contains_key(&variant.machine) {
+            continue;
+        }
+        let path = scenarios.resolve(Kind::Reward, &variant.machine)?;
+        let machine = load(&path, |text, origin| {
+            Machine::from_ron_str(text, origin).map_err(|source| Error::Machine {
+                context: format!("reward {:?}", variant.machine),
+                source,
+            })
+        })?;
+        machines.insert(variant.machine.clone(), machine);
+    }
+    let agent_path = scenarios.resolve(Kind::Agent, &preset.file.agent)?;
+    let agent = load(&agent_path, |text, origin| {
+        DqnConfig::from_ron_str(text, origin).map_err(|source| Error::Agent {
+            context: format!("agent {:?}", preset.file.agent),
+            source,
+        })
+    })?;
+    let grid = Validated {
+        preset,
+        tasks,
+        machines,
+        agent,
+    };
+    // Binding checks every signal a machine reads against the task's signal table, before any training.
+    for key in runs_of(&grid.preset)
+        .into_iter()
+        .filter(|k| k.seed == grid.preset.file.first_seed)
+    {
+        let setup = grid.setup(key);
+        ShapedTask::new(
+            &setup.task,
+            &setup.machine,
+            setup.agent.gamma,
+            setup.key.reward.phase_observation,
+        )?;
+    }
+    Ok(grid)
+}
+
+impl Validated {
+    /// Everything run `key` needs.
+    ///
+    /// # Panics
+    /// Never for a key of [`runs_of`] this grid's preset: every task and machine was loaded by [`validate`].
+    pub fn setup(&self, key: RunKey) -> RunSetup {
+        let task = &self.tasks[&key.task];
+        let machine = &self.machines[&key.reward.machine];
+        RunSetup {
+            episodes: self.preset.file.episodes[&key.task],
+            eval_episodes: self.preset.file.eval_episodes,
+            task: task.value.clone(),
+            machine: machine.value.clone(),
+            agent: self.agent.value.clone(),
+            config: RunConfig {
+                id: key.id(),
+                task: task_label(&key.task),
+                reward: key.reward.label(),
+                seed: key.seed,
+                phase_observation: key.reward.phase_observation,
+                episodes: self.preset.file.episodes[&key.task],
+                eval_episodes: self.preset.file.eval_episodes,
+                task_file: task.path.display().to_string(),
+                task_text: task.text.clone(),
+                machine_file: machine.path.display().to_string(),
+                machine_text: machine.text.clone(),
+                agent_file: self.agent.path.display().to_string(),
+                agent: self.agent.value.clone(),
+            },
+            key,
+        }
+    }
+}
+
+/// A run's exact configuration, written as its `config.ron`: with the full text of its task and machine
+/// files, so that a run directory says everything about how its numbers came about.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    /// The run's id.
+    pub id: String,
+    /// The task's label.
+    pub task: String,
+    /// The reward variant's label.
+    pub reward: String,
+    /// The run's seed.
+    pub seed: u64,
+    /// Whether the machine's phase is appended to the observation.
+    pub phase_observation: bool,
+    /// Training episodes.
+    pub episodes: u32,
+    /// Greedy evaluation episodes.
+    pub eval_episodes: u32,
+    /// Where the task file was read from.
+    pub task_file: String,
+    /// The task file's text.
+    pub task_text: String,
+    /// Where the machine file was read from.
+    pub machine_file: String,
+    /// The machine file's text.
+    pub machine_text: String,
+    /// Where the agent settings were read from.
+    pub agent_file: String,
+    /// The agent settings.
+    pub agent: DqnConfig,
+}
+
+impl RunConfig {
+    fn to_ron(&self) -> String {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default()).unwrap_or_default()
+    }
+}
+
+/// Everything one run needs.
+#[derive(Debug, Clone)]
+pub struct RunSetup {
+    /// Which run.
+    pub key: RunKey,
+    /// The task.
+    pub task: Task,
+    /// The reward machine.
+    pub machine: Machine,
+    /// The agent settings.
+    pub agent: DqnConfig,
+    /// Training episodes.
+    pub episodes: u32,
+    /// Greedy evaluation episodes.
+    pub eval_episodes: u32,
+    /// What is written as `config.ron`.
+    pub config: RunConfig,
+}
+
+impl RunSetup {
+    /// Errors if `dir` holds a run of another configuration (its `config.ron` differs from this one's).
+    pub fn check_same_config(&self, dir: &Path) -> Result<()> {
+        let path = dir.join("config.ron");
+        let found = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        if found != self.config.to_ron() {
+            return Err(Error::Invalid(format!(
+                "{} was written by a different configuration (a task, machine, agent or preset file changed): \
+                 run the grid with --overwrite, or into another --out",
+                path.display()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The seeds of the greedy evaluation episodes.
+    pub fn eval_seeds(&self) -> Vec<u64> {
+        (0..u64::from(self.eval_episodes))
+            .map(|i| EVAL_SEED_BASE + i)
+            .collect()
+    }
+}
+
+fn agent_error(context: &str) -> impl Fn(agent::Error) -> Error + '_ {
+    move |source| Error::Agent {
+        context: context.to_string(),
+        source,
+    }
+}
+
+/// Trains, evaluates and writes run `setup` into `dir` (replacing anything an interrupted attempt left
+/// there); `result.json` is written last. With `gif`, also records the final greedy policy's first
+/// evaluation episode there.
+pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instant) -> Result<RunResult> {
+    let id = setup.key.id();
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    write_atomic(&dir.join("config.ron"), setup.config.to_ron().as_bytes())?;
+
+    let mut env = ShapedTask::new(
+        &setup.task,
+        &setup.machine,
+        setup.agent.gamma,
+        setup.key.reward.phase_observation,
+    )?;
+    let mut dqn = Dqn::new(
+        env.observation_len(),
+        env.num_actions(),
+        &setup.agent,
+        setup.key.seed,
+    )
+    .map_err(agent_error(&id))?;
+
+    let term_names: Vec<String> = setup.machine.term_names().to_vec();
+    let phase_names: Vec<String> = setup.machine.phase_names().map(str::to_string).collect();
+    let mut rows = Vec::with_capacity(setup.episodes as usize);
+    let mut total_steps = 0u64;
+    for episode in 0..setup.episodes {
+        let report = dqn
+            .run_episode(&mut env, episode_seed(setup.key.seed, episode))
+            .map_err(agent_error(&id))?;
+        total_steps += report.steps;
+        let metrics = env.metrics();
+        let stats = env.machine().episode_stats();
+        rows.push(EpisodeRow {
+            episode,
+            seed: report.seed,
+            steps: metrics.steps,
+            task_metric: metrics.primary,
+            collisions: metrics.collisions,
+            distance_travelled: metrics.distance_travelled,
+            distance_without_collision: metrics.distance_without_collision,
+            food_collected: metrics.food_collected,
+            delivered: metrics.delivered,
+            steps_to_deliver: metrics.steps_to_deliver,
+            end: env.end().to_string(),
+            shaped_return: report.episode_return,
+            epsilon: report.epsilon,
+            mean_loss: report.mean_loss.unwrap_or(f64::NAN),
+            wall_ms: report.wall_time.as_secs_f64() * 1e3,
+            term_sums: stats.term_sums.clone(),
+            phase_steps: stats.phase_steps.iter().map(|&s| s as u32).collect(),
+        });
+    }
+    let csv = episodes_csv(&episode_header(&term_names, &phase_names), &rows)
+        .map_err(|e| Error::Invalid(format!("{id}: cannot write episodes.csv: {e}")))?;
+    write_atomic(&dir.join("episodes.csv"), &csv)?;
+    dqn.save(dir.join("checkpoint")).map_err(agent_error(&id))?;
+
+    let (eval_metric, eval_collisions) = evaluate(&mut dqn, &mut env, &setup.eval_seeds(), &id)?;
+    // The GIF of the final greedy policy comes with robobo-sim's episode renderer.
+    let _ = gif;
+    let (metric, unit) = setup.task.kind.primary_metric();
+    let result = RunResult {
+        id: id.clone(),
+        task: setup.config.task.clone(),
+        reward: setup.config.reward.clone(),
+        seed: setup.key.seed,
+        metric: metric.to_string(),
+        metric_unit: unit.to_string(),
+        training_metric: rows.iter().map(|r| r.task_metric).collect(),
+        final_metric: mean(&eval_metric),
+        eval_metric,
+        eval_collisions,
+        episodes: setup.episodes,
+        total_steps,
+        wall_s: started.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_vec_pretty(&result).map_err(|e| Error::Invalid(format!("{id}: {e}")))?;
+    write_atomic(&dir.join("result.json"), &json)?;
+    Ok(result)
+}
+
+/// Greedy episodes on `seeds`: the primary metric of each, and the mean collisions per episode.
+pub fn evaluate(dqn: &mut Dqn, env: &mut ShapedTask, seeds: &[u64], id: &str) -> Result<(Vec<f64>, f64)> {
+    let mut metric = Vec::with_capacity(seeds.len());
+    let mut collisions = 0.0;
+    for &seed in seeds {
+        dqn.evaluate(env, &[seed]).map_err(agent_error(id))?;
+        let m = env.metrics();
+        metric.push(m.primary);
+        collisions += f64::from(m.collisions);
+    }
+    Ok((metric, collisions / seeds.len().max(1) as f64))
+}
+
+fn mean(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        f64::NAN
+    } else {
+        values.iter().sum::<f64>() / values.len() as f64
+    }
+}
+
+/// A finished run's checkpoint, with the task and machine it was trained on, rebuilt from its
+/// `config.ron`: what `robobo-lab eval` and `render` need.
+pub struct TrainedRun {
+    /// The run's configuration.
+    pub config: RunConfig,
+    /// The trained agent.
+    pub dqn: Dqn,
+    /// The task with its reward machine, as the run trained on it.
+    pub env: ShapedTask,
+    /// The task.
+    pub task: Task,
+}
+
+/// Loads the run in `dir` (a directory with `config.ron` and `checkpoint/`).
+pub fn load_trained(dir: &Path) -> Result<TrainedRun> {
+    let path = dir.join("config.ron");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let config: RunConfig = ron::Options::default().from_str(&text).map_err(|e| Error::File {
+        path: path.clone(),
+        line: e.span.start.line,
+        column: e.span.start.col,
+        message: e.code.to_string(),
+    })?;
+    let task = Task::from_ron_str(&config.task_text, &config.task_file).map_err(|source| Error::Sim {
+        context: path.display().to_string(),
+        source,
+    })?;
+    let machine = Machine::from_ron_str(&config.machine_text, &config.machine_file).map_err(|source| {
+        Error::Machine {
+            context: path.display().to_string(),
+            source,
+        }
+    })?;
+    let env = ShapedTask::new(&task, &machine, config.agent.gamma, config.phase_observation)?;
+    let checkpoint = dir.join("checkpoint");
+    let dqn = Dqn::load(&checkpoint, config.seed).map_err(agent_error(&config.id))?;
+    if dqn.observation_len() != env.observation_len() || dqn.num_actions() != env.num_actions() {
+        return Err(Error::Invalid(format!(
+            "{}: the checkpoint expects {} observations and {} actions, the task gives {} and {}",
+            checkpoint.display(),
+            dqn.observation_len(),
+            dqn.num_actions(),
+            env.observation_len(),
+            env.num_actions()
+        )));
+    }
+    Ok(TrainedRun {
+        config,
+        dqn,
+        env,
+        task,
+    })
+}

@@ -1,0 +1,159 @@
+//! The one place the three libraries meet: a Robobo task whose reward comes from a reward machine, seen
+//! by the agent as an [`agent::Environment`].
+
+use reward_fsm::{BoundMachine, Machine, StepError};
+use robobo_sim::{Env, EpisodeMetrics, SimError, Task};
+
+/// Why a step of a [`ShapedTask`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ShapedTaskError {
+    /// The simulator refused the step (e.g. an action out of range).
+    #[error("simulator: {0}")]
+    Sim(#[from] SimError),
+    /// The reward machine refused the signals (e.g. a non-finite signal, named in the message).
+    #[error("reward machine: {0}")]
+    Machine(#[from] StepError),
+}
+
+/// How the last episode ended, for the per-episode CSV.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum EpisodeEnd {
+    /// The episode has not ended.
+    #[default]
+    Running,
+    /// The task's own end (`terminated`), with who said so: `task` or the machine's terminal name.
+    Terminated(String),
+    /// A time limit (`truncated`), with who said so.
+    Truncated(String),
+}
+
+impl std::fmt::Display for EpisodeEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EpisodeEnd::Running => write!(f, "running"),
+            EpisodeEnd::Terminated(why) => write!(f, "terminated:{why}"),
+            EpisodeEnd::Truncated(why) => write!(f, "truncated:{why}"),
+        }
+    }
+}
+
+/// A simulated Robobo task with a bound reward machine. Each step the simulator moves, the machine reads
+/// the simulator's signal table and pays the reward; the episode ends when either says so (the task's own
+/// end or a machine's terminal condition; a time limit only truncates). With `phase_observation` the
+/// machine's one-hot phase (after the step) is appended to the observation.
+pub struct ShapedTask {
+    env: Env,
+    machine: BoundMachine,
+    phase_observation: bool,
+    observation: Vec<f32>,
+    end: EpisodeEnd,
+}
+
+impl ShapedTask {
+    /// Binds `machine` to `task`'s signals, with the learner's discount `gamma` for potential-based shaping.
+    /// A signal the machine reads that the task does not provide is an error naming it.
+    pub fn new(
+        task: &Task,
+        machine: &Machine,
+        gamma: f64,
+        phase_observation: bool,
+    ) -> Result<Self, crate::Error> {
+        let env = Env::new(task).map_err(|source| crate::Error::Sim {
+            context: task.origin.clone(),
+            source,
+        })?;
+        let bound = machine
+            .bind(env.signal_names(), gamma)
+            .map_err(|source| crate::Error::Machine {
+                context: format!("binding {} to task {}", machine.origin(), task.origin),
+                source,
+            })?;
+        let len = env.observation_len() + if phase_observation { bound.num_phases() } else { 0 };
+        let mut shaped = Self {
+            env,
+            machine: bound,
+            phase_observation,
+            observation: vec![0.0; len],
+            end: EpisodeEnd::Running,
+        };
+        shaped.refresh_observation();
+        Ok(shaped)
+    }
+
+    /// The simulator, for its metrics and rendering.
+    pub fn sim(&self) -> &Env {
+        &self.env
+    }
+
+    /// The bound machine, for its per-episode statistics and names.
+    pub fn machine(&self) -> &BoundMachine {
+        &self.machine
+    }
+
+    /// The task metrics of the current episode, which do not depend on the reward.
+    pub fn metrics(&self) -> EpisodeMetrics {
+        self.env.episode_metrics()
+    }
+
+    /// How the current episode ended, if it has.
+    pub fn end(&self) -> &EpisodeEnd {
+        &self.end
+    }
+
+    fn refresh_observation(&mut self) {
+        let sim = self.env.observation();
+        self.observation[..sim.len()].copy_from_slice(sim);
+        if self.phase_observation {
+            // The slice has exactly num_phases entries by construction; the call cannot fail.
+            let _ = self.machine.phase_one_hot(&mut self.observation[sim.len()..]);
+        }
+    }
+}
+
+impl agent::Environment for ShapedTask {
+    type Error = ShapedTaskError;
+
+    fn observation_len(&self) -> usize {
+        self.observation.len()
+    }
+
+    fn num_actions(&self) -> usize {
+        self.env.num_actions()
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<(), Self::Error> {
+        self.env.reset(seed);
+        self.machine.reset_with(self.env.signals())?;
+        self.end = EpisodeEnd::Running;
+        self.refresh_observation();
+        Ok(())
+    }
+
+    fn observation(&self) -> &[f32] {
+        &self.observation
+    }
+
+    fn step(&mut self, action: usize) -> Result<agent::EnvStep, Self::Error> {
+        let sim = self.env.step(action)?;
+        let outcome = self.machine.step(self.env.signals())?;
+        let reward = outcome.reward as f32;
+        let machine_end = outcome
+            .termination
+            .map(|t| (outcome.terminated(), t.reason.to_string()));
+        let terminated = sim.terminated || outcome.terminated();
+        let truncated = !terminated && (sim.truncated || outcome.truncated());
+        self.end = match (terminated, truncated) {
+            (true, _) if sim.terminated => EpisodeEnd::Terminated("task".into()),
+            (true, _) => EpisodeEnd::Terminated(machine_end.map(|(_, why)| why).unwrap_or_default()),
+            (false, true) if sim.truncated => EpisodeEnd::Truncated("time_limit".into()),
+            (false, true) => EpisodeEnd::Truncated(machine_end.map(|(_, why)| why).unwrap_or_default()),
+            _ => EpisodeEnd::Running,
+        };
+        self.refresh_observation();
+        Ok(agent::EnvStep {
+            reward,
+            terminated,
+            truncated,
+        })
+    }
+}

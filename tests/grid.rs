@@ -1,0 +1,337 @@
+//! `robobo-lab grid` end to end: the real binary on a tiny grid, every output file checked, and an
+//! interrupted grid resumed to the same results as an uninterrupted one.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn lab() -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_robobo-lab"));
+    command.current_dir(repo());
+    command
+}
+
+/// Writes a preset into `dir` and returns its path.
+fn preset(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.ron"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const TINY: &str = r#"(
+    tasks: ["avoid", "collect", "push_home"],
+    rewards: [(machine: "ground_truth"), (machine: "observation"), (machine: "state_machine"),
+              (machine: "state_machine", phase_observation: true)],
+    seeds: 1,
+    agent: "quick",
+    episodes: {"avoid": 2, "collect": 2, "push_home": 2},
+    eval_episodes: 1,
+)"#;
+
+fn run_ids(out: &Path) -> Vec<String> {
+    let mut ids: Vec<String> = std::fs::read_dir(out.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    ids.sort();
+    ids
+}
+
+#[test]
+fn a_tiny_grid_writes_every_output_file() {
+    let temp = tempfile::tempdir().unwrap();
+    let out = temp.path().join("out");
+    let preset = preset(temp.path(), "tiny", TINY);
+    let output = lab()
+        .args(["grid", "--jobs", "2", "--preset"])
+        .arg(&preset)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "grid failed: {stderr}");
+    assert_eq!(
+        stderr.matches("done  ").count(),
+        12,
+        "one line per finished run: {stderr}"
+    );
+
+    let ids = run_ids(&out);
+    assert_eq!(ids.len(), 12);
+    assert!(
+        ids.contains(&"push_home__state_machine_with_phase__s0".to_string()),
+        "{ids:?}"
+    );
+    for id in &ids {
+        let dir = out.join("runs").join(id);
+        for file in [
+            "config.ron",
+            "episodes.csv",
+            "result.json",
+            "checkpoint/weights.safetensors",
+        ] {
+            assert!(dir.join(file).is_file(), "{id}: missing {file}");
+        }
+        let mut csv = csv::Reader::from_path(dir.join("episodes.csv")).unwrap();
+        let header: Vec<String> = csv.headers().unwrap().iter().map(str::to_string).collect();
+        for column in [
+            "episode",
+            "task_metric",
+            "collisions",
+            "food_collected",
+            "delivered",
+            "shaped_return",
+            "epsilon",
+            "mean_loss",
+            "wall_ms",
+        ] {
+            assert!(
+                header.iter().any(|h| h == column),
+                "{id}: no column {column} in {header:?}"
+            );
+        }
+        assert!(
+            header.iter().any(|h| h.starts_with("term_")),
+            "{id}: no term columns"
+        );
+        assert!(
+            header.iter().any(|h| h.starts_with("phase_steps_")),
+            "{id}: no phase columns"
+        );
+        let rows: Vec<csv::StringRecord> = csv.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 2, "{id}: one row per training episode");
+        // Every episode spends each of its steps in exactly one phase.
+        for row in &rows {
+            let steps: u64 = row[header.iter().position(|h| h == "steps").unwrap()]
+                .parse()
+                .unwrap();
+            let in_phases: u64 = header
+                .iter()
+                .zip(row.iter())
+                .filter(|(h, _)| h.starts_with("phase_steps_"))
+                .map(|(_, v)| v.parse::<u64>().unwrap())
+                .sum();
+            assert_eq!(in_phases, steps, "{id}");
+        }
+        let result: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("result.json")).unwrap()).unwrap();
+        assert_eq!(result["training_metric"].as_array().unwrap().len(), 2);
+        assert!(result["final_metric"].as_f64().unwrap().is_finite());
+    }
+
+    for png in [
+        "plots/learning_curve_avoid.png",
+        "plots/learning_curve_collect.png",
+        "plots/learning_curve_push_home.png",
+        "plots/overview.png",
+    ] {
+        let image = image::open(out.join(png)).unwrap_or_else(|e| panic!("{png}: {e}"));
+        assert!(
+            image.width() >= 400 && image.height() >= 300,
+            "{png} is {}x{}",
+            image.width(),
+            image.height()
+        );
+    }
+    let gifs: Vec<PathBuf> = std::fs::read_dir(out.join("gifs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(gifs.len(), 12, "a GIF per cell: {gifs:?}");
+    for gif in &gifs {
+        let decoder =
+            image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(gif).unwrap()))
+                .unwrap();
+        let frames = image::AnimationDecoder::into_frames(decoder)
+            .collect_frames()
+            .unwrap();
+        assert!(frames.len() >= 2, "{}: {} frames", gif.display(), frames.len());
+    }
+
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(
+        summary.lines().count(),
+        1 + 12,
+        "a header and a row per cell:\n{summary}"
+    );
+    assert!(
+        std::fs::read_to_string(out.join("summary.md"))
+            .unwrap()
+            .contains("push_home")
+    );
+
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let mut references = 0;
+    for attribute in ["src=\"", "href=\""] {
+        for piece in html.split(attribute).skip(1) {
+            let target = &piece[..piece.find('"').unwrap()];
+            if target.starts_with('#') {
+                continue;
+            }
+            assert!(
+                !target.contains("://"),
+                "report.html loads {target} from elsewhere"
+            );
+            assert!(
+                out.join(target).is_file(),
+                "report.html references {target}, which does not exist"
+            );
+            references += 1;
+        }
+    }
+    assert!(
+        references >= 4 + 12,
+        "report.html shows the plots and the GIFs ({references} references)"
+    );
+}
+
+/// Everything of a run's results that does not depend on the machine's speed: `result.json` without
+/// its wall time and `episodes.csv` without its wall-time column.
+fn results_without_wall_time(out: &Path) -> Vec<(String, String, String)> {
+    run_ids(out)
+        .into_iter()
+        .filter_map(|id| {
+            let dir = out.join("runs").join(&id);
+            let mut result: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(dir.join("result.json")).ok()?).ok()?;
+            result.as_object_mut()?.remove("wall_s");
+            let csv = std::fs::read_to_string(dir.join("episodes.csv")).ok()?;
+            let wall = csv.lines().next()?.split(',').position(|h| h == "wall_ms")?;
+            let csv = csv
+                .lines()
+                .map(|line| {
+                    line.split(',')
+                        .enumerate()
+                        .filter(|(i, _)| *i != wall)
+                        .map(|(_, c)| c)
+                        .collect::<Vec<_>>()
+                        .join(",")
+                })
+                .collect::<Vec<_>>()
+                .join("\n");
+            Some((id, result.to_string(), csv))
+        })
+        .collect()
+}
+
+const RESUMABLE: &str = r#"(
+    tasks: ["avoid", "collect"],
+    rewards: [(machine: "ground_truth"), (machine: "observation")],
+    seeds: 2,
+    agent: "quick",
+    episodes: {"avoid": 4, "collect": 4},
+    eval_episodes: 1,
+    gifs: false,
+)"#;
+
+#[test]
+fn a_killed_grid_resumes_without_redoing_finished_runs_and_ends_as_an_uninterrupted_one() {
+    let temp = tempfile::tempdir().unwrap();
+    let preset = preset(temp.path(), "resumable", RESUMABLE);
+    let interrupted = temp.path().join("interrupted");
+    let whole = temp.path().join("whole");
+
+    // One job, so runs finish one by one; kill -9 as soon as the first has finished.
+    let mut child = lab()
+        .args(["grid", "--jobs", "1", "--preset"])
+        .arg(&preset)
+        .arg("--out")
+        .arg(&interrupted)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let finished = |out: &Path| -> Vec<String> {
+        std::fs::read_dir(out.join("runs"))
+            .map(|d| {
+                d.flatten()
+                    .filter(|e| e.path().join("result.json").is_file())
+                    .map(|e| e.file_name().into_string().unwrap())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    while finished(&interrupted).is_empty() {
+        assert!(Instant::now() < deadline, "no run finished within two minutes");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the grid ended before it could be interrupted"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL on Unix: no clean-up runs
+    child.wait().unwrap();
+    let before = finished(&interrupted);
+    assert!(
+        before.len() < 8,
+        "the grid was interrupted before its end ({} runs finished)",
+        before.len()
+    );
+    let mtimes: Vec<_> = before
+        .iter()
+        .map(|id| {
+            std::fs::metadata(interrupted.join("runs").join(id).join("result.json"))
+                .unwrap()
+                .modified()
+                .unwrap()
+        })
+        .collect();
+
+    // Without --resume the directory is refused, naming the way out.
+    let refused = lab()
+        .args(["grid", "--preset"])
+        .arg(&preset)
+        .arg("--out")
+        .arg(&interrupted)
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--resume"));
+
+    let resumed = lab()
+        .args(["grid", "--resume", "--jobs", "2", "--preset"])
+        .arg(&preset)
+        .arg("--out")
+        .arg(&interrupted)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{stderr}");
+    assert_eq!(stderr.matches("kept  ").count(), before.len(), "{stderr}");
+    assert_eq!(stderr.matches("done  ").count(), 8 - before.len(), "{stderr}");
+    for (id, mtime) in before.iter().zip(mtimes) {
+        let now = std::fs::metadata(interrupted.join("runs").join(id).join("result.json"))
+            .unwrap()
+            .modified()
+            .unwrap();
+        assert_eq!(now, mtime, "{id} was redone");
+    }
+
+    let uninterrupted = lab()
+        .args(["grid", "--jobs", "2", "--preset"])
+        .arg(&preset)
+        .arg("--out")
+        .arg(&whole)
+        .output()
+        .unwrap();
+    assert!(
+        uninterrupted.status.success(),
+        "{}",
+        String::from_utf8_lossy(&uninterrupted.stderr)
+    );
+    let (a, b) = (
+        results_without_wall_time(&interrupted),
+        results_without_wall_time(&whole),
+    );
+    assert_eq!(a.len(), 8);
+    assert_eq!(
+        a, b,
+        "a resumed grid must give the uninterrupted grid's results, on any number of jobs"
+    );
+}

@@ -1,0 +1,116 @@
+//! Every file under `scenarios/` loads, validates and runs: a new scenario is tested by existing.
+
+use std::path::{Path, PathBuf};
+
+use agent::Environment;
+use rand::{Rng, SeedableRng};
+use robobo_lab::grid::Preset;
+use robobo_lab::scenarios::{Kind, Scenarios};
+use robobo_lab::shaped_task::ShapedTask;
+
+fn scenarios() -> Scenarios {
+    Scenarios::new(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios"))
+}
+
+fn files(kind: Kind) -> Vec<PathBuf> {
+    let s = scenarios();
+    s.names(kind)
+        .iter()
+        .map(|n| s.resolve(kind, n).unwrap())
+        .collect()
+}
+
+#[test]
+fn every_reward_machine_binds_to_every_task_and_pays_finite_rewards() {
+    let tasks: Vec<robobo_sim::Task> = files(Kind::Task)
+        .iter()
+        .map(|p| robobo_sim::Task::from_path(p).unwrap())
+        .collect();
+    let machines: Vec<reward_fsm::Machine> = files(Kind::Reward)
+        .iter()
+        .map(|p| reward_fsm::Machine::from_path(p).unwrap())
+        .collect();
+    assert!(
+        tasks.len() >= 3 && machines.len() >= 3,
+        "the paper's three tasks and three reward functions"
+    );
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for task in &tasks {
+        for machine in &machines {
+            assert!(
+                machine.warnings().is_empty(),
+                "{}: {:?}",
+                machine.origin(),
+                machine.warnings()
+            );
+            for phase_observation in [false, true] {
+                let mut env = ShapedTask::new(task, machine, 0.99, phase_observation).unwrap();
+                env.reset(3).unwrap();
+                let mut steps = 0;
+                for _ in 0..60 {
+                    let step = env.step(rng.random_range(0..env.num_actions())).unwrap();
+                    steps += 1;
+                    assert!(
+                        step.reward.is_finite(),
+                        "{} on {}: reward {}",
+                        machine.origin(),
+                        task.origin,
+                        step.reward
+                    );
+                    assert!(env.observation().iter().all(|v| v.is_finite()));
+                    if step.terminated || step.truncated {
+                        break;
+                    }
+                }
+                let stats = env.machine().episode_stats();
+                assert_eq!(stats.phase_steps.iter().sum::<u64>(), steps);
+                if phase_observation {
+                    let hot: Vec<f32> = env.observation()[env.sim().observation_len()..].to_vec();
+                    assert_eq!(hot.iter().sum::<f32>(), 1.0, "one-hot phase {hot:?}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn every_agent_setting_and_grid_preset_loads() {
+    for path in files(Kind::Agent) {
+        agent::DqnConfig::from_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
+    let grids = files(Kind::Grid);
+    assert!(grids.iter().any(|p| p.ends_with("quick.ron")) && grids.iter().any(|p| p.ends_with("paper.ron")));
+    for path in grids {
+        let preset = Preset::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        robobo_lab::grid::validate(preset, &scenarios())
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
+}
+
+#[test]
+fn an_unknown_name_lists_the_known_ones() {
+    let error = scenarios()
+        .resolve(Kind::Reward, "ground_truht")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        error,
+        "unknown reward \"ground_truht\" (known: ground_truth, observation, state_machine); or give a path to a .ron file"
+    );
+}
+
+#[test]
+fn a_machine_that_reads_a_signal_the_task_lacks_is_refused_before_training() {
+    let machine = reward_fsm::Machine::from_ron_str(
+        r#"Machine(signals: {"battery_level": Number}, initial: "a",
+            phases: [Phase(name: "a", terms: [Term(name: "t", weight: 1.0, expr: "battery_level")])])"#,
+        "battery.ron",
+    )
+    .unwrap();
+    let task = robobo_sim::Task::from_path(scenarios().resolve(Kind::Task, "avoid").unwrap()).unwrap();
+    let error = ShapedTask::new(&task, &machine, 0.99, false)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(error.contains("battery_level"), "{error}");
+}
