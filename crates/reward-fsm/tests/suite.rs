@@ -1,4 +1,8 @@
 //! The reward-fsm integration tests, in one binary (faster links).
 
+#[path = "suite/common.rs"]
+mod common;
 #[path = "suite/malformed.rs"]
 mod malformed;
+#[path = "suite/traces.rs"]
+mod traces;
