@@ -1,9 +1,158 @@
-//! `robobo-lab bench agent`.
+//! `robobo-lab bench agent`: the DQN's gradient updates per second (batch 64, the paper's 128x128
+//! network) and microseconds per action choice, each the median of several runs, measured side by
+//! side with the straightforward candle loop in the same process.
+//!
+//! The figures, in the order of the measures that make the fast path:
+//! - `candle_loop`: candle's tensor API as a researcher writes it (forward, `huber`, `backward`, a
+//!   clip over the `GradStore`, `AdamW::step`). candle's matrix products use rayon's pool unless
+//!   `RAYON_NUM_THREADS=1`; `candle_threads` says how many it used.
+//! - `candle_host_adam`: the same, with Adam fused into one host loop per tensor.
+//! - `fused_step`: the agent's own step: candle's `gemm` kernel called directly into reused buffers
+//!   (no thread pool), hand-written back-propagation, clip and Adam as single loops.
+//! - acting: candle forward + argmax; the agent's kernel forward on a batch of one; the agent's plain
+//!   forward from the flat weights (what `act_greedy` uses); a batched choice for 16 observations.
 
-use super::Figure;
+use std::time::Instant;
+
+use agent::{Batch, CandleReference, Dqn, DqnConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::{Figure, median_of};
+
+/// Observation length of the benchmark network (the push-home task's inputs) and its actions.
+const OBSERVATION_LEN: usize = 14;
+const NUM_ACTIONS: usize = 5;
+const BATCH: usize = 64;
+
+fn random_batch(rng: &mut ChaCha8Rng) -> Batch {
+    let n = BATCH * OBSERVATION_LEN;
+    Batch {
+        observations: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        next_observations: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        actions: (0..BATCH)
+            .map(|_| rng.random_range(0..NUM_ACTIONS as u32))
+            .collect(),
+        rewards: (0..BATCH).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        terminated: (0..BATCH).map(|_| rng.random_bool(0.05)).collect(),
+    }
+}
+
+/// Updates per second of `update` over `count` calls cycling through `batches`.
+fn updates_per_s(
+    count: usize,
+    batches: &[Batch],
+    mut update: impl FnMut(&Batch) -> anyhow::Result<f32>,
+) -> anyhow::Result<f64> {
+    let mut sink = 0.0f32;
+    let start = Instant::now();
+    for i in 0..count {
+        sink += update(&batches[i % batches.len()])?;
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    std::hint::black_box(sink);
+    Ok(count as f64 / elapsed)
+}
+
+/// Microseconds per call of `act` over `count` calls cycling through `observations`.
+fn micros_per_action(
+    count: usize,
+    observations: &[Vec<f32>],
+    mut act: impl FnMut(&[f32]) -> anyhow::Result<usize>,
+) -> anyhow::Result<f64> {
+    let mut sink = 0usize;
+    let start = Instant::now();
+    for i in 0..count {
+        sink += act(&observations[i % observations.len()])?;
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    std::hint::black_box(sink);
+    Ok(elapsed * 1e6 / count as f64)
+}
+
+/// Runs `measure` `runs` times (after one warm-up) and returns the median; the first error stops it.
+fn median_result(runs: usize, mut measure: impl FnMut() -> anyhow::Result<f64>) -> anyhow::Result<f64> {
+    measure()?;
+    let mut error = None;
+    let value = median_of(runs, || match measure() {
+        Ok(v) => v,
+        Err(e) => {
+            error.get_or_insert(e);
+            f64::NAN
+        }
+    });
+    match error {
+        Some(e) => Err(e),
+        None => Ok(value),
+    }
+}
 
 /// Measures the agent figures, each the median of `runs` runs.
 pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
-    let _ = runs;
-    anyhow::bail!("bench agent is not written yet")
+    let config = DqnConfig {
+        batch_size: BATCH,
+        ..DqnConfig::default()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let batches: Vec<Batch> = (0..16).map(|_| random_batch(&mut rng)).collect();
+    let observations: Vec<Vec<f32>> = (0..64)
+        .map(|_| {
+            (0..OBSERVATION_LEN)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect()
+        })
+        .collect();
+    let flat: Vec<f32> = observations[..16].concat();
+
+    let mut fused = Dqn::new(OBSERVATION_LEN, NUM_ACTIONS, &config, 1)?;
+    let mut candle = CandleReference::from_dqn(&fused)?;
+    let mut candle_host_adam = CandleReference::from_dqn(&fused)?.with_host_adam();
+
+    let candle_ups = median_result(runs, || updates_per_s(300, &batches, |b| Ok(candle.update(b)?)))?;
+    let host_adam_ups = median_result(runs, || {
+        updates_per_s(300, &batches, |b| Ok(candle_host_adam.update(b)?))
+    })?;
+    let fused_ups = median_result(runs, || {
+        updates_per_s(2000, &batches, |b| Ok(fused.train_on_batch(b)?))
+    })?;
+
+    let candle_act = median_result(runs, || {
+        micros_per_action(3000, &observations, |o| Ok(candle.act_greedy(o)?))
+    })?;
+    let mut one = [0usize; 1];
+    let kernel_act = median_result(runs, || {
+        micros_per_action(20_000, &observations, |o| {
+            fused.act_greedy_batch(o, &mut one)?;
+            Ok(one[0])
+        })
+    })?;
+    let plain_act = median_result(runs, || {
+        micros_per_action(50_000, &observations, |o| Ok(fused.act_greedy(o)?))
+    })?;
+    let mut sixteen = [0usize; 16];
+    let batched_act = median_result(runs, || {
+        let calls = 5_000;
+        let start = Instant::now();
+        for _ in 0..calls {
+            fused.act_greedy_batch(&flat, &mut sixteen)?;
+        }
+        Ok(start.elapsed().as_secs_f64() * 1e6 / (calls * 16) as f64)
+    })?;
+
+    let threads = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1.0, |n| n.get() as f64));
+    Ok(vec![
+        Figure::new("agent candle_threads", threads, "threads"),
+        Figure::new("agent candle_loop updates_per_s", candle_ups, "updates/s"),
+        Figure::new("agent candle_host_adam updates_per_s", host_adam_ups, "updates/s"),
+        Figure::new("agent fused_step updates_per_s", fused_ups, "updates/s"),
+        Figure::new("agent fused_vs_candle speedup", fused_ups / candle_ups, "x"),
+        Figure::new("agent candle act_us", candle_act, "us/action"),
+        Figure::new("agent kernel_batch_of_one act_us", kernel_act, "us/action"),
+        Figure::new("agent plain_forward act_us", plain_act, "us/action"),
+        Figure::new("agent batched_16 act_us", batched_act, "us/action"),
+        Figure::new("agent plain_vs_candle act speedup", candle_act / plain_act, "x"),
+    ])
 }

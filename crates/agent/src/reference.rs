@@ -22,6 +22,14 @@ pub struct CandleReference {
     target: Vec<(Tensor, Tensor)>,
     optimizer: AdamW,
     config: DqnConfig,
+    /// When set, Adam runs as one host loop per parameter instead of candle's tensor ops.
+    host_adam: Option<HostAdam>,
+}
+
+/// Adam moments kept on the host for [`CandleReference::with_host_adam`].
+struct HostAdam {
+    t: i32,
+    moments: Vec<(Vec<f32>, Vec<f32>)>,
 }
 
 impl std::fmt::Debug for CandleReference {
@@ -79,7 +87,54 @@ impl CandleReference {
             target,
             optimizer,
             config,
+            host_adam: None,
         })
+    }
+
+    /// The same learner with Adam fused into one host loop per parameter tensor (read the gradient,
+    /// update the moments and the weight in one pass, write the weight back): candle's autograd with a
+    /// fused optimiser step, the middle stage between the straightforward loop and the fused step.
+    #[must_use]
+    pub fn with_host_adam(mut self) -> Self {
+        let moments = self
+            .online
+            .iter()
+            .flat_map(|(w, b)| [w.elem_count(), b.elem_count()])
+            .map(|n| (vec![0.0; n], vec![0.0; n]))
+            .collect();
+        self.host_adam = Some(HostAdam { t: 0, moments });
+        self
+    }
+
+    fn host_adam_step(&mut self, grads: &candle_core::backprop::GradStore) -> Result<(), Error> {
+        let Some(adam) = self.host_adam.as_mut() else {
+            return Ok(());
+        };
+        adam.t += 1;
+        let c = &self.config;
+        let (b1, b2, lr, eps) = (
+            c.adam_beta1 as f32,
+            c.adam_beta2 as f32,
+            c.learning_rate as f32,
+            c.adam_eps as f32,
+        );
+        let scale_m = (1.0 / (1.0 - c.adam_beta1.powi(adam.t))) as f32;
+        let scale_v = (1.0 / (1.0 - c.adam_beta2.powi(adam.t))) as f32;
+        let vars = self.online.iter().flat_map(|(w, b)| [w, b]);
+        for (var, (m, v)) in vars.zip(adam.moments.iter_mut()) {
+            let Some(g) = grads.get(var.as_tensor()) else {
+                continue;
+            };
+            let g = g.flatten_all()?.to_vec1::<f32>()?;
+            let mut theta = var.as_tensor().flatten_all()?.to_vec1::<f32>()?;
+            for (((p, m), v), g) in theta.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * (g * g);
+                *p -= lr * ((*m * scale_m) / ((*v * scale_v).sqrt() + eps));
+            }
+            var.set(&Tensor::from_vec(theta, var.shape(), &Device::Cpu)?)?;
+        }
+        Ok(())
     }
 
     fn mlp(layers: &[(Tensor, Tensor)], input: &Tensor) -> Result<Tensor, Error> {
@@ -164,7 +219,11 @@ impl CandleReference {
                 }
             }
         }
-        self.optimizer.step(&grads)?;
+        if self.host_adam.is_some() {
+            self.host_adam_step(&grads)?;
+        } else {
+            self.optimizer.step(&grads)?;
+        }
         Ok(loss.to_scalar::<f32>()?)
     }
 

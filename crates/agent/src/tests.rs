@@ -193,11 +193,19 @@ fn assert_params_close(ours: &[f32], theirs: &[f32], tol: f32) {
 }
 
 fn fused_matches_candle(config: DqnConfig) {
+    fused_matches_candle_with(config.clone(), false);
+    fused_matches_candle_with(config, true);
+}
+
+fn fused_matches_candle_with(config: DqnConfig, host_adam: bool) {
     let (obs_len, n_act) = (7, 4);
     let mut dqn = Dqn::new(obs_len, n_act, &config, 3).unwrap();
     // A distinct target network, so that a mix-up of online and target shows.
     dqn.learner.target.iter_mut().for_each(|p| *p *= 0.5);
     let mut reference = CandleReference::from_dqn(&dqn).unwrap();
+    if host_adam {
+        reference = reference.with_host_adam();
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for step in 0..5 {
         let batch = random_batch(&mut rng, config.batch_size, obs_len, n_act as u32);
