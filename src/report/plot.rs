@@ -459,6 +459,45 @@ mod tests {
     }
 
     #[test]
+    fn each_reward_gets_its_line_and_a_visible_band() {
+        let dir = std::env::temp_dir().join(format!("robobo-plot-pixels-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut runs = Vec::new();
+        for (i, reward) in ["a", "b"].iter().enumerate() {
+            for seed in 0..4 {
+                // Seeds spread by 2 m: a band 2 m wide (25th-75th percentile) around each rising line.
+                let offset = 4.0 * i as f64 + seed as f64 * 1.0;
+                runs.push(series(
+                    "avoid",
+                    reward,
+                    seed,
+                    (0..30).map(|e| offset + e as f64 * 0.1).collect(),
+                ));
+            }
+        }
+        let plots = plot_learning_curves(&dir, &runs, &PlotOptions::default()).unwrap();
+        let image = image::open(&plots.per_task[0].1).unwrap().to_rgb8();
+        let count = |rgb: [u8; 3], tolerance: i16| {
+            image
+                .pixels()
+                .filter(|p| {
+                    p.0.iter()
+                        .zip(rgb)
+                        .all(|(&a, b)| (i16::from(a) - i16::from(b)).abs() <= tolerance)
+                })
+                .count()
+        };
+        for colour in &PALETTE[..2] {
+            let line = [colour.0, colour.1, colour.2];
+            // The band: the colour at 22% over white.
+            let tint = line.map(|c| (255.0 - 0.22 * (255.0 - f64::from(c))).round() as u8);
+            assert!(count(line, 0) > 500, "line {line:?}: {} pixels", count(line, 0));
+            assert!(count(tint, 2) > 5_000, "band {tint:?}: {} pixels", count(tint, 2));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn axes_are_never_empty() {
         assert_eq!(y_axis((2.0, 2.0)), (0.0, 2.0 * 1.12));
         assert_eq!(y_axis((0.0, 0.0)), (0.0, 1.12));
