@@ -136,7 +136,7 @@ impl Env {
         self.metrics = zero_metrics();
         self.metrics.delivered = self.world.delivered();
         self.sense();
-        self.update_signals(0.0, 0.0, 0.0, false, 0);
+        self.update_signals(0.0, 0.0, false, 0);
         &self.observation
     }
 
@@ -157,8 +157,9 @@ impl Env {
         let mut collided = false;
         let mut food_collected = 0;
         let has_food = !self.world.food.is_empty();
+        let dt = self.task.physics.dt as f32;
         for _ in 0..self.task.physics.substeps {
-            collided |= self.world.substep(drive.forward, drive.turn);
+            collided |= self.world.substep(drive.forward, drive.turn, dt);
             let (p, _) = self.world.robot_pose();
             path += f64::from(p.sub(previous).length());
             previous = p;
@@ -190,9 +191,8 @@ impl Env {
             m.steps_to_deliver = Some(m.steps);
         }
         self.last_action = Some(action);
-        let _ = drive;
         self.sense();
-        self.update_signals(speed, f64::from(moved.length()), path, collided, food_collected);
+        self.update_signals(speed, f64::from(moved.length()), collided, food_collected);
 
         let terminated = match self.task.kind {
             TaskKind::Avoid => false,
@@ -302,11 +302,13 @@ impl Env {
             &mut self.ir,
         );
         if let IrNoise::Multiplicative { std } = self.task.ir.noise {
+            // A sensor saturates where a touching, noise-free one reads: all its rays at 1 cm.
+            let saturation = f64::from(self.task.ir.rays) * robot::ir_intensity(0.0);
             for value in &mut self.ir {
                 let u1: f64 = 1.0 - self.noise.random::<f64>();
                 let u2: f64 = self.noise.random::<f64>();
                 let gauss = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-                *value *= (1.0 + std * gauss).max(0.0);
+                *value = (*value * (1.0 + std * gauss).max(0.0)).min(saturation);
             }
         }
         self.camera.render(
@@ -349,7 +351,7 @@ impl Env {
         }
     }
 
-    fn update_signals(&mut self, speed: f64, displacement: f64, _path: f64, collided: bool, food: u32) {
+    fn update_signals(&mut self, speed: f64, displacement: f64, collided: bool, food: u32) {
         let (p, heading) = self.world.robot_pose();
         let (px, py) = (f64::from(p.x), f64::from(p.y));
         let heading = wrap_angle(f64::from(heading));

@@ -99,7 +99,7 @@ pub const IR_SENSORS: [IrPose; 8] = [
 ];
 
 /// One IR ray's reading at distance `d` (m): `0.1288 * max(d, 0.01)^-1.7887`; 2 cm reads 140.9,
-/// 5 cm 27.36, 10 cm 7.925 (see the tests).
+/// 5 cm 27.36, 10 cm 7.918 (see the tests).
 pub fn ir_intensity(d: f64) -> f64 {
     IR_GAIN * d.max(IR_MIN_DISTANCE).powf(IR_EXPONENT)
 }

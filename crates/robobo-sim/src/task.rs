@@ -182,6 +182,8 @@ mod raw {
         pub count: u32,
         pub size: f64,
         pub height: f64,
+        #[serde(default)]
+        pub positions: Option<Vec<(f64, f64)>>,
     }
 
     #[derive(Debug, Deserialize)]
@@ -264,7 +266,7 @@ pub struct ObstacleSpec {
 }
 
 /// Green food blocks (square, static until collected).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct FoodSpec {
     /// How many.
     pub count: u32,
@@ -272,6 +274,8 @@ pub struct FoodSpec {
     pub size: f64,
     /// Height (m).
     pub height: f64,
+    /// Explicit centres (m) instead of seeded cells; as many as `count`.
+    pub positions: Option<Vec<(f64, f64)>>,
 }
 
 /// The red pushable block.
@@ -483,11 +487,27 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
     };
     let food = match raw.food {
         None => None,
-        Some(f) => Some(FoodSpec {
-            count: f.count,
-            size: in_range("food.size", f.size, 0.01, crate::world::CELL * 0.7)?,
-            height: positive("food.height", f.height)?,
-        }),
+        Some(f) => {
+            if let Some(ps) = &f.positions {
+                if ps.len() != f.count as usize {
+                    return Err(bad(
+                        "food.positions",
+                        format!("lists {} positions for a count of {}", ps.len(), f.count),
+                    ));
+                }
+                let edge = arena_size / 2.0 - f.size;
+                for &(x, y) in ps {
+                    in_range("food.positions", x, -edge, edge)?;
+                    in_range("food.positions", y, -edge, edge)?;
+                }
+            }
+            Some(FoodSpec {
+                count: f.count,
+                size: in_range("food.size", f.size, 0.01, crate::world::CELL * 0.7)?,
+                height: positive("food.height", f.height)?,
+                positions: f.positions,
+            })
+        }
     };
     let block = match raw.block {
         None => None,
@@ -536,7 +556,11 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
     }
     // Obstacles and food share the placement grid's free cells.
     let cells = crate::world::free_cell_count(arena_size, obstacles.map_or(0.35, |o| o.clear_radius));
-    let wanted = obstacles.map_or(0, |o| o.count) + food.map_or(0, |f| f.count);
+    let seeded_food = food
+        .as_ref()
+        .filter(|f| f.positions.is_none())
+        .map_or(0, |f| f.count);
+    let wanted = obstacles.map_or(0, |o| o.count) + seeded_food;
     if wanted as usize > cells.saturating_sub(6) {
         let field = if food.is_some() {
             "food.count"

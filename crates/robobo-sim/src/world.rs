@@ -170,9 +170,21 @@ pub(crate) fn draw_layout(task: &Task, layout_rng: &mut ChaCha8Rng, episode_rng:
         }
     }
     let mut food = Vec::new();
-    if let Some(f) = task.food {
-        for _ in 0..f.count {
-            food.extend(place(f.size, f.size, f.height, layout_rng));
+    if let Some(f) = &task.food {
+        match &f.positions {
+            Some(positions) => food.extend(positions.iter().map(|&(x, y)| Solid {
+                obb: Obb::new(
+                    Vec2::new(x as f32, y as f32),
+                    0.0,
+                    Vec2::new((f.size / 2.0) as f32, (f.size / 2.0) as f32),
+                ),
+                height: f.height as f32,
+            })),
+            None => {
+                for _ in 0..f.count {
+                    food.extend(place(f.size, f.size, f.height, layout_rng));
+                }
+            }
         }
     }
     Layout {
@@ -196,6 +208,11 @@ impl World {
         physics.gravity = Vector::ZERO;
         physics.integration_parameters = IntegrationParameters {
             dt: task.physics.dt as f32,
+            // A contact may sink 1 mm (rapier's default, 5 mm, is for metre-sized bodies), and contacts
+            // are predicted 5 cm ahead: a spinning robot's corner moves up to 4 cm per 0.05 s step, and a
+            // contact found only after the step sinks by the whole step.
+            normalized_allowed_linear_error: 0.001,
+            normalized_prediction_distance: 0.05,
             ..IntegrationParameters::default()
         };
         let half = (task.arena_size / 2.0) as f32;
@@ -333,14 +350,27 @@ impl World {
 
     /// One physics step with the wheel commands held; returns whether the robot touches a wall or an
     /// obstacle afterwards.
-    pub fn substep(&mut self, forward: f32, turn: f32) -> bool {
+    pub fn substep(&mut self, forward: f32, turn: f32, dt: f32) -> bool {
         let body = &mut self.physics.bodies[self.robot];
         let heading = body.rotation().angle();
         let origin = body.translation();
-        let com = body.center_of_mass();
-        let r = com - origin;
-        // The axle midpoint moves at `forward` along the heading; the centre of mass adds the turn.
-        let linvel = Vector::new(heading.cos(), heading.sin()) * forward + Vector::new(-r.y, r.x) * turn;
+        let r = body.center_of_mass() - origin;
+        // Where a free unicycle's axle midpoint lands after `dt` (exact arc), and the centre-of-mass
+        // velocity that puts it there: rapier moves the centre of mass by `linvel * dt` and turns the
+        // body about it by `angvel * dt`.
+        let turned = turn * dt;
+        let travel = if turned.abs() > 1e-6 {
+            let radius = forward / turn;
+            Vector::new(
+                radius * ((heading + turned).sin() - heading.sin()),
+                radius * (heading.cos() - (heading + turned).cos()),
+            )
+        } else {
+            Vector::new(heading.cos(), heading.sin()) * (forward * dt)
+        };
+        let (s, c) = turned.sin_cos();
+        let r_turned = Vector::new(c * r.x - s * r.y, s * r.x + c * r.y);
+        let linvel = (travel + r_turned - r) / dt;
         body.set_linvel(linvel, true);
         body.set_angvel(turn, true);
         self.physics.step();

@@ -1,8 +1,8 @@
-//! robobo-sim's integration tests: the issue's "Must show" list with real values.
+//! robobo-sim's integration tests: the issue's "Must show" list, with hand-computed values.
 
 use std::path::PathBuf;
 
-use robobo_sim::{Env, SIGNAL_NAMES, Task, check_env, signal_index};
+use robobo_sim::{Env, ErrorKind, SIGNAL_NAMES, Task, check_env, ir_intensity, robobo, signal_index};
 
 fn tasks_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/tasks")
@@ -14,6 +14,38 @@ fn load(name: &str) -> Task {
 
 fn sig(env: &Env, name: &str) -> f64 {
     env.signals()[signal_index(name).unwrap_or_else(|| panic!("no signal {name}"))]
+}
+
+/// A test scene: an empty 2 m arena, robot at the centre facing +x, noise off, one IR ray per sensor
+/// with a 0.5 m range, and these actions: 0 = (100, 100), 1 = (-50, 50), 2 = (-100, -100),
+/// 3 = (100, -100), 4 = (30, 30). `extra` replaces the obstacle/food/block/target/pusher lines.
+fn scene(kind: &str, extra: &str) -> Task {
+    let src = format!(
+        r#"(
+    name: "test",
+    kind: {kind},
+    arena: (size: 2.0, wall_height: 0.15),
+    time_limit: 100000,
+    layout: PerEpisode,
+    start_heading: Degrees(0.0),
+    {extra}
+    ir: (range: 0.5, rays: 1, fan_deg: 0.0, noise: Off),
+    camera: (width: 63, height: 48, hfov_deg: 60.0, pan_deg: 0.0, tilt_deg: -20.0, mount_height: 0.12),
+    actions: [
+        (name: "full", left: 100.0, right: 100.0),
+        (name: "spin", left: -50.0, right: 50.0),
+        (name: "back", left: -100.0, right: -100.0),
+        (name: "spin_right", left: 100.0, right: -100.0),
+        (name: "slow", left: 30.0, right: 30.0),
+    ],
+    observation: [Ir(Log1p(0.15)), Wheels(Linear(0.01)), GreenThirds(Linear(0.01)), RedBottom],
+)"#
+    );
+    Task::from_ron_str(&src, "test.ron").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn empty() -> Task {
+    scene("Avoid", "pusher: false,")
 }
 
 #[test]
@@ -36,18 +68,410 @@ fn every_task_file_passes_check_env() {
 }
 
 #[test]
-fn smoke_print() {
-    for name in ["avoid", "collect", "push_home"] {
-        let task = load(name);
-        let mut env = Env::new(&task).unwrap();
-        env.reset(3);
-        for _ in 0..10 {
-            env.step(0).unwrap();
-        }
-        for (n, v) in SIGNAL_NAMES.iter().zip(env.signals()) {
-            print!("{n}={v:.3} ");
-        }
-        println!("\n{name} obs {:?}", env.observation());
-        let _ = sig(&env, "x");
+fn observation_lengths_are_the_papers() {
+    // avoid: 8 IR + 2 wheels; collect: + 3 green thirds; push_home: + red in the bottom third.
+    for (name, len, actions) in [("avoid", 10, 7), ("collect", 13, 7), ("push_home", 14, 3)] {
+        let env = Env::new(&load(name)).unwrap();
+        assert_eq!(
+            (env.observation_len(), env.num_actions()),
+            (len, actions),
+            "{name}"
+        );
+        assert_eq!(env.signal_names(), &SIGNAL_NAMES);
     }
+    let env = Env::new(&load("avoid")).unwrap();
+    assert_eq!(
+        env.action_names(),
+        [
+            "forward_right",
+            "forward_left",
+            "left",
+            "slight_left",
+            "right",
+            "right_right",
+            "backwards"
+        ]
+    );
+}
+
+#[test]
+fn full_speed_forward_moves_at_0_4_metres_per_second() {
+    let mut env = Env::new(&empty()).unwrap();
+    env.reset(1);
+    env.step(0).unwrap();
+    // 100 -> 0.40 m/s held for 0.3 s: 0.12 m along +x, no turn.
+    assert!((sig(&env, "x") - 0.12).abs() < 1e-3, "x = {}", sig(&env, "x"));
+    assert!(sig(&env, "y").abs() < 1e-4);
+    assert!(sig(&env, "heading").abs() < 1e-4);
+    assert!(
+        (sig(&env, "speed") - 0.40).abs() < 4e-3,
+        "speed = {}",
+        sig(&env, "speed")
+    );
+    assert!((sig(&env, "displacement") - 0.12).abs() < 1e-3);
+    // Backwards undoes it.
+    env.step(2).unwrap();
+    assert!(sig(&env, "x").abs() < 1e-3);
+    assert!((sig(&env, "speed") + 0.40).abs() < 4e-3);
+    assert!((sig(&env, "distance_travelled") - 0.24).abs() < 2e-3);
+}
+
+#[test]
+fn opposite_wheels_turn_in_place() {
+    let mut env = Env::new(&empty()).unwrap();
+    env.reset(1);
+    env.step(1).unwrap();
+    // (-50, 50): each wheel 0.2 m/s, turn rate 0.4 / 0.1505 = 2.658 rad/s, 0.797 rad in 0.3 s.
+    let expected = 0.4 / robobo::TRACK * 0.3;
+    assert!(
+        (sig(&env, "heading") - expected).abs() < 2e-3,
+        "heading = {}",
+        sig(&env, "heading")
+    );
+    assert!(sig(&env, "displacement") < 1e-3, "the axle midpoint stays put");
+    assert!(sig(&env, "speed").abs() < 1e-2);
+}
+
+#[test]
+fn ir_values_at_2_5_and_10_cm() {
+    // 0.1288 * d^-1.7887 computed with Python: 2 cm 140.8846, 5 cm 27.3570, 10 cm 7.91801.
+    assert!((ir_intensity(0.02) - 140.8846).abs() < 1e-3);
+    assert!((ir_intensity(0.05) - 27.3570).abs() < 1e-3);
+    assert!((ir_intensity(0.10) - 7.91801).abs() < 1e-4);
+    // Clamped at 1 cm: 486.761.
+    assert!((ir_intensity(0.0) - 486.761).abs() < 1e-2);
+}
+
+#[test]
+fn front_ir_rises_toward_a_wall_and_matches_the_formula() {
+    let mut env = Env::new(&empty()).unwrap();
+    env.reset(1);
+    let mut previous = sig(&env, "ir_front_c");
+    assert_eq!(previous, 0.0, "the wall is 0.95 m away, out of the 0.5 m range");
+    let mut checked = 0;
+    for _ in 0..40 {
+        env.step(4).unwrap(); // 30 % speed: 3.6 cm per step
+        let reading = sig(&env, "ir_front_c");
+        let x = sig(&env, "x");
+        // FrontC sits 0.0537 m ahead of the axle; the wall's inner face is at x = 1.
+        let d = 1.0 - (x + 0.0537);
+        if d > 0.011 && d < 0.5 {
+            let expected = 0.1288 * d.powf(-1.7887);
+            assert!(
+                (reading / expected - 1.0).abs() < 2e-3,
+                "d = {d}: {reading} vs {expected}"
+            );
+            assert!(reading > previous, "the reading rises as the wall nears");
+            checked += 1;
+        }
+        previous = reading;
+        if sig(&env, "collided") > 0.0 {
+            break;
+        }
+    }
+    assert!(checked >= 10, "only {checked} readings in range");
+    assert!(sig(&env, "collided") == 1.0, "the robot reached the wall");
+    // Nothing behind: the back sensor sees the far wall 0.85 m+ away, beyond range.
+    assert_eq!(sig(&env, "ir_back_c"), 0.0);
+}
+
+fn food_at(x: f64, y: f64) -> Task {
+    scene(
+        "Collect",
+        &format!(
+            "food: Some((count: 1, size: 0.06, height: 0.06, positions: Some([({x}, {y})]))), pusher: false,"
+        ),
+    )
+}
+
+#[test]
+fn camera_sees_green_in_the_centre_third_with_food_ahead_and_none_behind() {
+    let mut env = Env::new(&food_at(0.5, 0.0)).unwrap();
+    env.reset(1);
+    let (l, c, r) = (
+        sig(&env, "green_left"),
+        sig(&env, "green_center"),
+        sig(&env, "green_right"),
+    );
+    assert!(c > 0.5, "centre third green {c}");
+    assert_eq!((l, r), (0.0, 0.0));
+    // 0.06 m at 0.5 m spans 6.9 degrees: about 7 of the 63 columns (21 per third).
+    let image = env.camera_image();
+    let green_columns = (0..63)
+        .filter(|&col| (0..48).any(|row| image.material(col, row).is_green()))
+        .count();
+    assert!((6..=8).contains(&green_columns), "{green_columns} green columns");
+    assert_eq!(sig(&env, "red_bottom"), 0.0);
+
+    let mut behind = Env::new(&food_at(-0.5, 0.0)).unwrap();
+    behind.reset(1);
+    for name in ["green_left", "green_center", "green_right", "green_bottom"] {
+        assert_eq!(sig(&behind, name), 0.0, "{name}");
+    }
+    // The observation carries the thirds at indices 10..13 (Linear(0.01)).
+    assert!((f64::from(env.observation()[11]) - c * 0.01).abs() < 1e-6);
+}
+
+#[test]
+fn touching_food_with_the_front_collects_it() {
+    let mut env = Env::new(&food_at(0.4, 0.0)).unwrap();
+    env.reset(1);
+    assert_eq!(sig(&env, "food_remaining"), 1.0);
+    assert!((sig(&env, "food_distance") - 0.4).abs() < 1e-6);
+    let mut steps = 0;
+    loop {
+        let r = env.step(0).unwrap();
+        steps += 1;
+        if r.terminated {
+            break;
+        }
+        assert!(steps < 10);
+    }
+    // The front zone reaches 0.063 m ahead of the axle, the food's near face is at 0.37 m:
+    // collected during the third 0.12 m step.
+    assert_eq!(steps, 3);
+    assert_eq!(sig(&env, "food_collected"), 1.0);
+    assert_eq!(sig(&env, "food_total"), 1.0);
+    assert_eq!(sig(&env, "food_remaining"), 0.0);
+    assert_eq!(sig(&env, "food_distance"), 2.0 * 2f64.sqrt());
+    assert_eq!(env.episode_metrics().primary, 1.0);
+}
+
+fn push_scene(block_distance: f64, target_distance: (f64, f64)) -> Task {
+    scene(
+        "PushHome",
+        &format!(
+            "block: Some((size: 0.06, height: 0.08, mass: 0.2, friction: 0.4, floor_damping: 4.0, \
+             distance: ({block_distance}, {block_distance}), bearing_deg: 0.0)), \
+             target: Some((size: 0.3, distance_from_block: ({}, {}), bearing_deg: 0.0)), pusher: true,",
+            target_distance.0, target_distance.1
+        ),
+    )
+}
+
+#[test]
+fn a_pushed_block_moves_and_stays_in_the_pusher() {
+    // No target: an Avoid scene with the block and the pusher, so nothing ends the episode.
+    let task = scene(
+        "Avoid",
+        "block: Some((size: 0.06, height: 0.08, mass: 0.2, friction: 0.4, floor_damping: 4.0, \
+         distance: (0.3, 0.3), bearing_deg: 0.0)), pusher: true,",
+    );
+    let mut env = Env::new(&task).unwrap();
+    env.reset(1);
+    let start = sig(&env, "block_distance");
+    assert_eq!(sig(&env, "block_in_pusher"), 0.0);
+    assert!(
+        sig(&env, "block_bearing").abs() < 0.31,
+        "the block is seeded within +-0.3 rad of ahead"
+    );
+    for _ in 0..4 {
+        env.step(4).unwrap();
+    }
+    for _ in 0..5 {
+        env.step(4).unwrap();
+    }
+    // 9 steps at 0.12 m/s * 0.3 s = 0.324 m: the robot (front of the fork 0.113 m ahead) has reached the
+    // block, which started 0.27 m from the fork's mouth at x = 0.3.
+    assert_eq!(sig(&env, "block_in_pusher"), 1.0);
+    assert!(
+        sig(&env, "red_bottom") == 1.0,
+        "the block in the fork is in the bottom third of the image"
+    );
+    let robot_x = sig(&env, "x");
+    for _ in 0..10 {
+        env.step(4).unwrap();
+    }
+    let pushed = sig(&env, "x") - robot_x;
+    assert!(
+        (pushed - 0.36).abs() < 0.02,
+        "robot advanced {pushed} m while pushing"
+    );
+    assert_eq!(sig(&env, "block_in_pusher"), 1.0, "the fork keeps the block");
+    assert!(
+        sig(&env, "block_distance") < start,
+        "block distance is measured to the axle"
+    );
+    assert_eq!(sig(&env, "collided"), 0.0, "a block is not an obstacle");
+}
+
+#[test]
+fn a_block_inside_the_target_is_delivered() {
+    // Target centred on the block: delivered from the start, so the first step terminates.
+    let mut env = Env::new(&push_scene(0.4, (0.0, 0.0))).unwrap();
+    env.reset(2);
+    assert_eq!(sig(&env, "delivered"), 1.0);
+    assert!(sig(&env, "block_target_distance") < 1e-6);
+    assert!(env.step(4).unwrap().terminated);
+    assert_eq!(env.episode_metrics().steps_to_deliver, Some(1));
+
+    // Block 0.3 m ahead, the 0.3 m target 0.4 m beyond it: pushing straight delivers it once the block
+    // centre crosses x = 0.3 + 0.4 - 0.15 = 0.55.
+    let mut env = Env::new(&push_scene(0.3, (0.4, 0.4))).unwrap();
+    env.reset(1);
+    assert_eq!(sig(&env, "delivered"), 0.0);
+    let mut result = env.step(0).unwrap();
+    while !result.done() {
+        if sig(&env, "step") == 4.0 {
+            let x = sig(&env, "x");
+            assert!(x > 0.455 && x < 0.47, "x = {x}");
+        }
+        result = env.step(0).unwrap();
+        assert!(sig(&env, "step") < 30.0);
+    }
+    assert!(result.terminated && !result.truncated);
+    let m = env.episode_metrics();
+    assert!(m.delivered && m.primary == 1.0);
+    // The body's front (0.053 m ahead of the axle, between the prongs) reaches the block's near face
+    // (0.27 m) after 0.217 m; the block centre then has 0.25 m to go: 0.467 m in all. Four free steps
+    // would cover 0.48 m, but the impact shares the 0.6 kg robot's momentum with the 0.2 kg block
+    // (0.4 -> 0.3 m/s for a physics step), costing about 1.6 cm: x = 0.464 after step 4, so step 5
+    // delivers.
+    assert_eq!(m.steps_to_deliver, Some(5));
+    assert!(env.step(0).is_err(), "stepping a finished episode is an error");
+}
+
+#[test]
+fn no_tunnelling_through_walls_at_full_speed_over_100000_steps() {
+    let task = load("avoid");
+    let mut task = task;
+    for (a, (l, r)) in task.actions.iter_mut().zip(
+        [(100.0, 100.0), (100.0, 90.0), (90.0, 100.0), (-100.0, -100.0)]
+            .iter()
+            .cycle(),
+    ) {
+        a.left = *l;
+        a.right = *r;
+    }
+    task.time_limit = 2000;
+    let mut env = Env::new(&task).unwrap();
+    env.reset(5);
+    let half = task.arena_size / 2.0;
+    let mut state = 12345u64;
+    let mut collisions = 0u64;
+    let mut deepest = 0.0f64;
+    for step in 0..100_000u64 {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        // Mostly full speed ahead, sometimes a curve or a reverse.
+        let action = match (state >> 33) % 10 {
+            0..=5 => 0,
+            6 => 1,
+            7 => 2,
+            8 => 3,
+            _ => 4 + (state >> 40) as usize % 3,
+        };
+        let r = env.step(action).unwrap();
+        let (x, y, h) = (sig(&env, "x"), sig(&env, "y"), sig(&env, "heading"));
+        // Every corner of the body stays inside the walls (1 mm of solver slack).
+        for (fx, fy) in [(0.053, 0.058), (0.053, -0.058), (-0.146, 0.058), (-0.146, -0.058)] {
+            let cx = x + fx * h.cos() - fy * h.sin();
+            let cy = y + fx * h.sin() + fy * h.cos();
+            deepest = deepest.max(cx.abs() - half).max(cy.abs() - half);
+            assert!(
+                cx.abs() < half + 0.01 && cy.abs() < half + 0.01,
+                "step {step}: corner at ({cx}, {cy})"
+            );
+        }
+        assert!(env.signals().iter().all(|v| v.is_finite()), "step {step}: NaN");
+        assert!(
+            env.observation().iter().all(|v| v.is_finite()),
+            "step {step}: NaN"
+        );
+        collisions += sig(&env, "collided") as u64;
+        if r.done() {
+            env.reset(step);
+        }
+    }
+    assert!(
+        collisions > 1000,
+        "the robot hit walls and obstacles ({collisions} steps)"
+    );
+    // The contact solver lets a corner sink a few millimetres into the 0.2 m thick wall when the robot
+    // spins into it at full speed (corner speed 0.8 m/s); it never gets through.
+    eprintln!("deepest wall penetration {:.2} mm", deepest * 1000.0);
+}
+
+/// FNV-1a over the bits of every observation and signal of a seeded run.
+fn trajectory_digest(task: &Task, seed: u64, steps: usize) -> u64 {
+    let mut env = Env::new(task).unwrap();
+    let mut hash = 0xcbf29ce484222325u64;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            hash ^= u64::from(b);
+            hash = hash.wrapping_mul(0x100000001b3);
+        }
+    };
+    env.reset(seed);
+    let mut episode = 0;
+    for step in 0..steps {
+        let action = (step * 7 + step / 5) % env.num_actions();
+        let r = env.step(action).unwrap();
+        for v in env.observation() {
+            eat(&v.to_bits().to_le_bytes());
+        }
+        for v in env.signals() {
+            eat(&v.to_bits().to_le_bytes());
+        }
+        if r.done() {
+            episode += 1;
+            env.reset(seed + episode);
+        }
+    }
+    hash
+}
+
+/// Golden digests of 600 seeded steps per task (seed 42, actions `(7 step + step / 5) mod n`).
+///
+/// A mismatch means the simulation no longer produces the same trajectory bit for bit: a change to
+/// the physics (rapier version or parameters), the layout draw, the sensors, the signal table or the
+/// task files. If the change is intended, say so in the commit and update the constant; if not, it is
+/// a determinism or portability bug.
+const GOLDEN: [(&str, u64); 3] = [
+    ("avoid", 0xe5df772f8a460f97),
+    ("collect", 0x400acc219a980c32),
+    ("push_home", 0x09c660de217f62fb),
+];
+
+#[test]
+fn seeded_trajectories_match_the_golden_digests() {
+    for (name, golden) in GOLDEN {
+        let task = load(name);
+        let digest = trajectory_digest(&task, 42, 600);
+        assert_eq!(
+            digest,
+            trajectory_digest(&task, 42, 600),
+            "{name}: same seed, different run"
+        );
+        assert_ne!(
+            digest,
+            trajectory_digest(&task, 43, 600),
+            "{name}: the seed changes nothing"
+        );
+        assert_eq!(digest, golden, "{name}: digest {digest:#018x}");
+    }
+}
+
+#[test]
+fn unknown_fields_and_bad_values_name_file_line_column_and_field() {
+    let src = std::fs::read_to_string(tasks_dir().join("avoid.ron")).unwrap();
+    let bad = src.replace("time_limit: 200,", "time_limit: 200,\n    time_limt: 3,");
+    let err = Task::from_ron_str(&bad, "avoid.ron").unwrap_err();
+    let message = err.to_string();
+    assert!(matches!(err.kind(), ErrorKind::Parse { .. }));
+    assert!(message.starts_with("avoid.ron:"), "{message}");
+    assert!(message.contains("time_limt"), "{message}");
+    let line = src.lines().position(|l| l.contains("time_limit: 200")).unwrap() + 2;
+    assert!(message.starts_with(&format!("avoid.ron:{line}:")), "{message}");
+
+    let bad = src.replace("width: 64", "width: 0");
+    let err = Task::from_ron_str(&bad, "avoid.ron").unwrap_err();
+    let line = src.lines().position(|l| l.contains("width: 64")).unwrap() + 1;
+    let col = src.lines().nth(line - 1).unwrap().find("width").unwrap() + 1;
+    assert_eq!(
+        err.to_string(),
+        format!("avoid.ron:{line}:{col}: field `camera.width`: must be in 3..=512 (got 0)")
+    );
+    assert!(Env::new(&load("avoid")).unwrap().step(7).is_err());
 }
