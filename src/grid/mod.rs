@@ -11,6 +11,7 @@
 //! Every file is written atomically (a temporary file, then a rename), so an interrupted grid (Ctrl-C,
 //! `kill -9`) leaves finished runs whole and unfinished ones without a result, to be redone.
 
+mod gif;
 mod plan;
 mod preset;
 mod record;

@@ -296,8 +296,9 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
     dqn.save(dir.join("checkpoint")).map_err(agent_error(&id))?;
 
     let (eval_metric, eval_collisions) = evaluate(&mut dqn, &mut env, &setup.eval_seeds(), &id)?;
-    // The GIF of the final greedy policy comes with robobo-sim's episode renderer.
-    let _ = gif;
+    if let Some(gif) = gif {
+        super::gif::record_greedy(&mut dqn, &mut env, EVAL_SEED_BASE, gif)?;
+    }
     let (metric, unit) = setup.task.kind.primary_metric();
     let result = RunResult {
         id: id.clone(),
