@@ -7,6 +7,7 @@ pub mod bench;
 mod error;
 pub mod grid;
 pub mod progress;
+pub mod render;
 pub mod report;
 pub mod scenarios;
 pub mod shaped_task;

@@ -48,6 +48,39 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         runs: usize,
     },
+    /// Play one episode of a task and save it: a GIF of the top-down view with the camera's image inset
+    /// (`--out ep.gif`), or a PNG of the last frame (`--out ep.png`).
+    Render(RenderArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct RenderArgs {
+    /// The task: a name under `scenarios/tasks/` or a path.
+    #[arg(long)]
+    task: String,
+    /// Who acts: `random` (uniform random actions from the seed).
+    #[arg(long, default_value = "random")]
+    policy: RenderPolicy,
+    /// The episode seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The output file, `.gif` or `.png`.
+    #[arg(long, default_value = "ep.gif")]
+    out: PathBuf,
+    /// Frame size in pixels.
+    #[arg(long, default_value_t = 400)]
+    size: u32,
+    /// At most this many steps (the task's time limit ends the episode earlier).
+    #[arg(long, default_value_t = 1000)]
+    max_steps: u32,
+    /// Where task names are looked up.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum RenderPolicy {
+    Random,
 }
 
 #[derive(Debug, clap::Args)]
@@ -150,7 +183,37 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{figure}");
             }
         }
+        Command::Render(args) => render(args)?,
     }
+    Ok(())
+}
+
+fn render(args: RenderArgs) -> anyhow::Result<()> {
+    let scenarios = Scenarios::new(&args.scenarios);
+    let task = scenarios.resolve(robobo_lab::scenarios::Kind::Task, &args.task)?;
+    let options = robobo_lab::render::RenderOptions {
+        task,
+        policy: match args.policy {
+            RenderPolicy::Random => robobo_lab::render::Policy::Random,
+        },
+        seed: args.seed,
+        out: args.out,
+        size: args.size,
+        max_steps: args.max_steps,
+    };
+    let summary = robobo_lab::render::render_episode(&options)?;
+    let (value, name, unit) = summary.primary;
+    println!(
+        "{}: {} steps, {} frames, {}; {name} {value} {unit}",
+        options.out.display(),
+        summary.steps,
+        summary.frames,
+        if summary.terminated {
+            "terminated"
+        } else {
+            "not terminated"
+        },
+    );
     Ok(())
 }
 

@@ -69,13 +69,13 @@ impl Obb {
     }
 
     /// `p` in the box's frame.
-    pub fn to_local(&self, p: Vec2) -> Vec2 {
+    pub fn to_local(self, p: Vec2) -> Vec2 {
         let d = p.sub(self.centre);
         Vec2::new(d.dot(self.axis), d.dot(self.axis.perp()))
     }
 
     /// A point of the box frame in world coordinates.
-    pub fn to_world(&self, local: Vec2) -> Vec2 {
+    pub fn to_world(self, local: Vec2) -> Vec2 {
         self.centre
             .add(self.axis.scale(local.x))
             .add(self.axis.perp().scale(local.y))

@@ -100,7 +100,7 @@ pub enum ObservationPart {
 
 impl ObservationPart {
     /// How many values this part contributes.
-    pub fn len(self) -> usize {
+    pub fn value_count(self) -> usize {
         match self {
             ObservationPart::Ir(_) => 8,
             ObservationPart::Wheels(_) => 2,
@@ -407,7 +407,7 @@ impl Task {
 
     /// The observation's length.
     pub fn observation_len(&self) -> usize {
-        self.observation.iter().map(|p| p.len()).sum()
+        self.observation.iter().map(|p| p.value_count()).sum()
     }
 
     /// The action names, in index order.

@@ -475,3 +475,46 @@ fn unknown_fields_and_bad_values_name_file_line_column_and_field() {
     );
     assert!(Env::new(&load("avoid")).unwrap().step(7).is_err());
 }
+
+#[test]
+fn top_down_and_camera_pictures_show_the_scene() {
+    let mut env = Env::new(&food_at(0.5, 0.0)).unwrap();
+    env.reset(1);
+    // 400 px over 2.08 m (2 m arena + 4 cm of wall each side): 192.3 px/m, the centre at (200, 200).
+    let top = robobo_sim::render_top_down(&env, 400);
+    assert_eq!(top.dimensions(), (400, 400));
+    // The food's centre (0.5, 0) is at pixel (296, 200); the robot body's centre (-0.0465, 0) at (191, 200).
+    assert_eq!(top.get_pixel(296, 200).0, robobo_sim::Material::Food.rgb());
+    assert_eq!(top.get_pixel(191, 200).0, [235, 235, 235]);
+    assert_eq!(top.get_pixel(2, 2).0, robobo_sim::Material::Wall.rgb());
+
+    let camera = robobo_sim::render_camera(&env, 4);
+    assert_eq!(camera.dimensions(), (63 * 4, 48 * 4));
+    let green = camera
+        .pixels()
+        .filter(|p| p.0[1] > p.0[0] + 60 && p.0[1] > p.0[2] + 60)
+        .count();
+    // Every green camera pixel (the food) becomes 16 image pixels.
+    let image = env.camera_image();
+    let seen = (0..63)
+        .flat_map(|c| (0..48).map(move |r| (c, r)))
+        .filter(|&(c, r)| image.material(c, r).is_green())
+        .count();
+    assert!(seen > 0);
+    assert_eq!(green, 16 * seen);
+
+    let dir = std::env::temp_dir().join(format!("robobo-sim-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    robobo_sim::save_png(&top, dir.join("top.png")).unwrap();
+    let mut gif = robobo_sim::GifRecorder::new(200, 100);
+    gif.record(&env);
+    env.step(0).unwrap();
+    gif.record(&env);
+    assert_eq!(gif.frames().len(), 2);
+    gif.save(dir.join("ep.gif")).unwrap();
+    let bytes = std::fs::read(dir.join("ep.gif")).unwrap();
+    assert_eq!(&bytes[..6], b"GIF89a");
+    let png = std::fs::read(dir.join("top.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

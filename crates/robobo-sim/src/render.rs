@@ -1,0 +1,287 @@
+//! Pictures of an environment: a top-down view, the camera's image, and episode GIFs.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
+
+use crate::env::Env;
+use crate::error::{ErrorKind, SimError};
+use crate::geometry::{Obb, Vec2};
+use crate::robot;
+use crate::sensors::{Material, ray_distance};
+
+const BACKGROUND: Rgb<u8> = Rgb([40, 44, 52]);
+
+/// Maps world metres to pixels.
+struct Canvas {
+    image: RgbImage,
+    scale: f32,
+    half: f32,
+}
+
+impl Canvas {
+    fn pixel(&self, p: Vec2) -> (f32, f32) {
+        ((p.x + self.half) * self.scale, (self.half - p.y) * self.scale)
+    }
+
+    fn world(&self, px: f32, py: f32) -> Vec2 {
+        Vec2::new(px / self.scale - self.half, self.half - py / self.scale)
+    }
+
+    fn fill(&mut self, obb: &Obb, colour: [u8; 3]) {
+        let corners = obb.corners().map(|c| self.pixel(c));
+        let (w, h) = (self.image.width() as f32, self.image.height() as f32);
+        let x0 = corners
+            .iter()
+            .map(|c| c.0)
+            .fold(f32::INFINITY, f32::min)
+            .clamp(0.0, w) as u32;
+        let x1 = corners
+            .iter()
+            .map(|c| c.0)
+            .fold(f32::NEG_INFINITY, f32::max)
+            .clamp(0.0, w)
+            .ceil() as u32;
+        let y0 = corners
+            .iter()
+            .map(|c| c.1)
+            .fold(f32::INFINITY, f32::min)
+            .clamp(0.0, h) as u32;
+        let y1 = corners
+            .iter()
+            .map(|c| c.1)
+            .fold(f32::NEG_INFINITY, f32::max)
+            .clamp(0.0, h)
+            .ceil() as u32;
+        for py in y0..y1.min(self.image.height()) {
+            for px in x0..x1.min(self.image.width()) {
+                if obb.contains(self.world(px as f32 + 0.5, py as f32 + 0.5)) {
+                    self.image.put_pixel(px, py, Rgb(colour));
+                }
+            }
+        }
+    }
+
+    fn line(&mut self, a: Vec2, b: Vec2, colour: [u8; 3]) {
+        let (ax, ay) = self.pixel(a);
+        let (bx, by) = self.pixel(b);
+        let n = ((bx - ax).abs().max((by - ay).abs()).ceil() as usize).max(1);
+        for i in 0..=n {
+            let t = i as f32 / n as f32;
+            let (x, y) = (ax + (bx - ax) * t, ay + (by - ay) * t);
+            if x >= 0.0 && y >= 0.0 && (x as u32) < self.image.width() && (y as u32) < self.image.height() {
+                self.image.put_pixel(x as u32, y as u32, Rgb(colour));
+            }
+        }
+    }
+}
+
+/// A top-down picture of the current state, `size` x `size` pixels: the floor and target area, the
+/// walls, obstacles, food and block, the robot (body, pusher, heading mark), its IR rays (yellow up to
+/// where they hit, grey when they see nothing in range) and the camera's field of view (white).
+pub fn render_top_down(env: &Env, size: u32) -> RgbImage {
+    let world = env.world();
+    let task = env.task();
+    let margin = 0.04f32;
+    let half = world.half_arena + margin;
+    let size = size.max(16);
+    let mut canvas = Canvas {
+        image: RgbImage::from_pixel(size, size, Rgb(Material::Wall.rgb())),
+        scale: size as f32 / (2.0 * half),
+        half,
+    };
+    let arena = Obb::new(
+        Vec2::default(),
+        0.0,
+        Vec2::new(world.half_arena, world.half_arena),
+    );
+    canvas.fill(&arena, Material::Floor.rgb());
+    if let Some(t) = world.target {
+        canvas.fill(&t, Material::Target.rgb());
+    }
+    for o in &world.obstacles {
+        canvas.fill(&o.obb, Material::Obstacle.rgb());
+    }
+    for f in world.food.iter().filter(|f| f.alive) {
+        canvas.fill(&f.solid.obb, Material::Food.rgb());
+    }
+    if let Some(b) = world.block_solid() {
+        canvas.fill(&b.obb, Material::Block.rgb());
+    }
+
+    let (p, heading) = world.robot_pose();
+    let axis = Vec2::from_angle(heading);
+    let body_centre = ((robot::BODY_FRONT - robot::BODY_BACK) / 2.0) as f32;
+    let body = Obb::new(
+        p.add(axis.scale(body_centre)),
+        heading,
+        Vec2::new(robot::BODY_LENGTH as f32 / 2.0, robot::BODY_WIDTH as f32 / 2.0),
+    );
+    canvas.fill(&body, [235, 235, 235]);
+    if world.pusher {
+        let len = robot::PUSHER_LENGTH as f32;
+        let th = robot::PUSHER_THICKNESS as f32;
+        let x = robot::BODY_FRONT as f32 + len / 2.0;
+        let y = (robot::PUSHER_INNER_WIDTH as f32 + th) / 2.0;
+        for side in [1.0f32, -1.0] {
+            let c = p.add(axis.scale(x)).add(axis.perp().scale(side * y));
+            canvas.fill(
+                &Obb::new(c, heading, Vec2::new(len / 2.0, th / 2.0)),
+                [90, 90, 90],
+            );
+        }
+    }
+    let nose = p.add(axis.scale(robot::BODY_FRONT as f32));
+    canvas.line(p, nose, [20, 20, 20]);
+
+    // IR rays.
+    let fan = (task.ir.fan_deg as f32).to_radians();
+    let n = task.ir.rays.max(1);
+    let range = task.ir.range as f32;
+    for sensor in &robot::IR_SENSORS {
+        let origin = p
+            .add(axis.scale(sensor.x as f32))
+            .add(axis.perp().scale(sensor.y as f32));
+        let centre = heading + (sensor.heading_deg as f32).to_radians();
+        for k in 0..n {
+            let offset = if n == 1 {
+                0.0
+            } else {
+                fan * (k as f32 / (n - 1) as f32 - 0.5)
+            };
+            let dir = Vec2::from_angle(centre + offset);
+            let d = ray_distance(env.scene(), world.half_arena, origin, dir);
+            let (len, colour) = if d <= range {
+                (d, [250, 210, 0])
+            } else {
+                (range, [150, 150, 150])
+            };
+            canvas.line(origin, origin.add(dir.scale(len)), colour);
+        }
+    }
+
+    // Camera field of view.
+    let lens = p.add(axis.scale(robot::CAMERA_X as f32));
+    let pan = (task.camera.pan_deg as f32).to_radians();
+    let half_fov = (task.camera.hfov_deg as f32).to_radians() / 2.0;
+    for side in [1.0f32, -1.0] {
+        let dir = Vec2::from_angle(heading + pan + side * half_fov);
+        let d = ray_distance(env.scene(), world.half_arena, lens, dir).min(0.6);
+        canvas.line(lens, lens.add(dir.scale(d)), [255, 255, 255]);
+    }
+    canvas.image
+}
+
+/// The camera's current image, each pixel drawn as a `scale` x `scale` block.
+pub fn render_camera(env: &Env, scale: u32) -> RgbImage {
+    let camera = env.camera_image();
+    let scale = scale.max(1);
+    let (w, h) = (camera.width() as u32, camera.height() as u32);
+    let mut image = RgbImage::from_pixel(w * scale, h * scale, BACKGROUND);
+    for r in 0..h {
+        for c in 0..w {
+            let colour = Rgb(camera.rgb(c as usize, r as usize));
+            for dy in 0..scale {
+                for dx in 0..scale {
+                    image.put_pixel(c * scale + dx, r * scale + dy, colour);
+                }
+            }
+        }
+    }
+    image
+}
+
+/// The top-down view with the camera image inset in its top-left corner (with a thin border).
+pub fn render_frame(env: &Env, size: u32) -> RgbImage {
+    let mut frame = render_top_down(env, size);
+    let camera = env.camera_image();
+    let scale = (size / 3 / camera.width().max(1) as u32).max(1);
+    let inset = render_camera(env, scale);
+    let (x0, y0) = (6u32, 6u32);
+    for y in 0..inset.height() + 4 {
+        for x in 0..inset.width() + 4 {
+            let (fx, fy) = (x0 + x - 2, y0 + y - 2);
+            if fx >= frame.width() || fy >= frame.height() {
+                continue;
+            }
+            let inside = x >= 2 && y >= 2 && x < inset.width() + 2 && y < inset.height() + 2;
+            let colour = if inside {
+                *inset.get_pixel(x - 2, y - 2)
+            } else {
+                Rgb([255, 255, 255])
+            };
+            frame.put_pixel(fx, fy, colour);
+        }
+    }
+    frame
+}
+
+/// Saves an image as PNG.
+pub fn save_png(image: &RgbImage, path: impl AsRef<Path>) -> Result<(), SimError> {
+    let path = path.as_ref();
+    image
+        .save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| {
+            SimError::new(ErrorKind::Image {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })
+        })
+}
+
+/// Records an episode frame by frame ([`render_frame`]) and writes it as a looping GIF.
+#[derive(Debug, Clone)]
+pub struct GifRecorder {
+    size: u32,
+    frame_ms: u32,
+    frames: Vec<RgbImage>,
+}
+
+impl GifRecorder {
+    /// Frames of `size` x `size` pixels shown `frame_ms` milliseconds each.
+    pub fn new(size: u32, frame_ms: u32) -> Self {
+        Self {
+            size,
+            frame_ms,
+            frames: Vec::new(),
+        }
+    }
+
+    /// Adds the environment's current state as a frame.
+    pub fn record(&mut self, env: &Env) {
+        self.frames.push(render_frame(env, self.size));
+    }
+
+    /// The frames recorded so far.
+    pub fn frames(&self) -> &[RgbImage] {
+        &self.frames
+    }
+
+    /// Writes the GIF.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), SimError> {
+        let path = path.as_ref();
+        let image_error = |message: String| {
+            SimError::new(ErrorKind::Image {
+                path: path.to_path_buf(),
+                message,
+            })
+        };
+        let file = File::create(path).map_err(|e| image_error(e.to_string()))?;
+        // Speed 10 of 1..30: NeuQuant's default trade-off; the palette is small anyway.
+        let mut encoder = GifEncoder::new_with_speed(BufWriter::new(file), 10);
+        encoder
+            .set_repeat(Repeat::Infinite)
+            .map_err(|e| image_error(e.to_string()))?;
+        for image in &self.frames {
+            let rgba: RgbaImage = image::DynamicImage::ImageRgb8(image.clone()).into_rgba8();
+            let frame = Frame::from_parts(rgba, 0, 0, Delay::from_numer_denom_ms(self.frame_ms, 1));
+            encoder
+                .encode_frame(frame)
+                .map_err(|e| image_error(e.to_string()))?;
+        }
+        Ok(())
+    }
+}
