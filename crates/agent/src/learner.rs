@@ -158,19 +158,23 @@ impl Learner {
         let scale_m = (1.0 / (1.0 - (s.beta1 as f64).powi(self.adam_t))) as f32;
         let scale_v = (1.0 / (1.0 - (s.beta2 as f64).powi(self.adam_t))) as f32;
         let (one_b1, one_b2) = (1.0 - s.beta1, 1.0 - s.beta2);
-        for (((theta, m), v), &g) in self
-            .online
-            .iter_mut()
-            .zip(&mut self.adam_m)
-            .zip(&mut self.adam_v)
-            .zip(&self.grads)
-        {
-            *m = s.beta1 * *m + one_b1 * g;
-            *v = s.beta2 * *v + one_b2 * (g * g);
-            let m_hat = *m * scale_m;
-            let v_hat = *v * scale_v;
-            *theta -= s.lr * (m_hat / (v_hat.sqrt() + s.eps));
-        }
+        let (online, adam_m, adam_v, grads) =
+            (&mut self.online, &mut self.adam_m, &mut self.adam_v, &self.grads);
+        // Compiled for the CPU's widest SIMD (AVX2/FMA here), chosen once at run time by pulp.
+        pulp::Arch::new().dispatch(|| {
+            for (((theta, m), v), &g) in online
+                .iter_mut()
+                .zip(adam_m.iter_mut())
+                .zip(adam_v.iter_mut())
+                .zip(grads)
+            {
+                *m = s.beta1 * *m + one_b1 * g;
+                *v = s.beta2 * *v + one_b2 * (g * g);
+                let m_hat = *m * scale_m;
+                let v_hat = *v * scale_v;
+                *theta -= s.lr * (m_hat / (v_hat.sqrt() + s.eps));
+            }
+        });
     }
 
     /// Moves the target network towards the online one.
@@ -234,7 +238,16 @@ pub(crate) fn td_targets(
 /// Scales `grads` so that their global L2 norm is at most `max_norm` (PyTorch's `clip_grad_norm_`:
 /// factor `max_norm / (norm + 1e-6)` when below 1); returns the norm before clipping.
 pub(crate) fn clip_grad_norm(grads: &mut [f32], max_norm: f64) -> f64 {
-    let norm = grads.iter().map(|&g| (g as f64) * (g as f64)).sum::<f64>().sqrt();
+    // Eight f32 partial sums (vectorised), combined in f64.
+    let mut lanes = [0.0f32; 8];
+    let chunks = grads.chunks_exact(8);
+    let tail: f64 = chunks.remainder().iter().map(|&g| (g as f64) * (g as f64)).sum();
+    for chunk in chunks {
+        for (lane, &g) in lanes.iter_mut().zip(chunk) {
+            *lane += g * g;
+        }
+    }
+    let norm = (lanes.iter().map(|&l| l as f64).sum::<f64>() + tail).sqrt();
     let coef = max_norm / (norm + CLIP_EPS);
     if coef < 1.0 {
         let coef = coef as f32;

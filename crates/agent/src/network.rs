@@ -200,10 +200,10 @@ pub(crate) fn backward(
                 MatRef::row_major(&params[arch.weight_range(l)], n_out, n_in),
                 false,
             )?;
+            // Branch-free select, so the loop vectorises (a branch per element cost a third of
+            // the backward pass).
             for (g, &h) in grad_h.iter_mut().zip(input) {
-                if h <= 0.0 {
-                    *g = 0.0;
-                }
+                *g = if h > 0.0 { *g } else { 0.0 };
             }
             std::mem::swap(&mut acts.grad_a, &mut acts.grad_b);
         }
@@ -211,54 +211,124 @@ pub(crate) fn backward(
     Ok(())
 }
 
-/// Forward pass of one observation with plain loops (no kernel dispatch, no allocation): the acting
-/// path. `scratch` must hold two buffers of the widest layer; returns the Q-values.
+/// Forward pass of one observation from the flat weights, without kernel dispatch or allocation: the
+/// acting path. SIMD through `pulp` (AVX2/FMA when the CPU has it, detected once at run time).
+/// `scratch` must hold two buffers of the widest layer; returns the Q-values.
 pub(crate) fn forward_one<'s>(
     arch: &Architecture,
     params: &[f32],
     observation: &[f32],
     scratch: &'s mut [Vec<f32>; 2],
 ) -> &'s [f32] {
-    let [a, b] = scratch;
-    a[..observation.len()].copy_from_slice(observation);
-    let last = arch.num_layers() - 1;
-    for l in 0..arch.num_layers() {
-        let (n_in, n_out) = arch.layer_dims(l);
-        let weights = &params[arch.weight_range(l)];
-        let bias = &params[arch.bias_range(l)];
-        let input = &a[..n_in];
-        for ((out, row), &b0) in b[..n_out].iter_mut().zip(weights.chunks_exact(n_in)).zip(bias) {
-            let z = b0 + dot(row, input);
-            *out = if l < last { z.max(0.0) } else { z };
-        }
-        std::mem::swap(a, b);
-    }
-    &a[..arch.output_len()]
+    pulp::Arch::new().dispatch(ForwardOne {
+        arch,
+        params,
+        observation,
+        scratch: &mut *scratch,
+    });
+    &scratch[0][..arch.output_len()]
 }
 
-/// Dot product with eight independent partial sums, which the compiler turns into SIMD lanes.
-#[inline]
-fn dot(x: &[f32], y: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    let xc = x.chunks_exact(8);
-    let yc = y.chunks_exact(8);
-    let (xr, yr) = (xc.remainder(), yc.remainder());
-    for (xs, ys) in xc.zip(yc) {
-        for i in 0..8 {
-            lanes[i] += xs[i] * ys[i];
+struct ForwardOne<'a> {
+    arch: &'a Architecture,
+    params: &'a [f32],
+    observation: &'a [f32],
+    scratch: &'a mut [Vec<f32>; 2],
+}
+
+impl pulp::WithSimd for ForwardOne<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let [a, b] = self.scratch;
+        let n0 = self.observation.len();
+        a[..n0].copy_from_slice(self.observation);
+        let last = self.arch.num_layers() - 1;
+        for l in 0..self.arch.num_layers() {
+            let (n_in, n_out) = self.arch.layer_dims(l);
+            dense(
+                simd,
+                &self.params[self.arch.weight_range(l)],
+                &self.params[self.arch.bias_range(l)],
+                &a[..n_in],
+                &mut b[..n_out],
+                l < last,
+            );
+            std::mem::swap(a, b);
         }
     }
-    let mut tail = 0.0;
-    for (a, b) in xr.iter().zip(yr) {
-        tail += a * b;
+}
+
+/// `out = W input + bias` (ReLU if `relu`), `W` row-major `(out.len(), input.len())`. Four rows at a
+/// time with two accumulators each, so eight independent multiply-add chains hide the latency.
+#[inline(always)]
+fn dense<S: pulp::Simd>(simd: S, weights: &[f32], bias: &[f32], input: &[f32], out: &mut [f32], relu: bool) {
+    let n_in = input.len();
+    let (x_head, x_tail) = S::as_simd_f32s(input);
+    let dot_tail = |row: &[f32]| -> f32 {
+        row[n_in - x_tail.len()..]
+            .iter()
+            .zip(x_tail)
+            .map(|(w, x)| w * x)
+            .sum::<f32>()
+    };
+    let finish = |z: f32| if relu { z.max(0.0) } else { z };
+    let zero = simd.splat_f32s(0.0);
+    let mut out_quads = out.chunks_exact_mut(4);
+    let mut bias_quads = bias.chunks_exact(4);
+    let mut row_quads = weights.chunks_exact(4 * n_in);
+    for ((o, b), rows) in (&mut out_quads).zip(&mut bias_quads).zip(&mut row_quads) {
+        let (r0, rest) = rows.split_at(n_in);
+        let (r1, rest) = rest.split_at(n_in);
+        let (r2, r3) = rest.split_at(n_in);
+        let (w0, w1, w2, w3) = (
+            S::as_simd_f32s(r0).0,
+            S::as_simd_f32s(r1).0,
+            S::as_simd_f32s(r2).0,
+            S::as_simd_f32s(r3).0,
+        );
+        let mut acc = [zero; 8];
+        let pairs = x_head.len() / 2;
+        for k in 0..pairs {
+            let (xa, xb) = (x_head[2 * k], x_head[2 * k + 1]);
+            acc[0] = simd.mul_add_f32s(w0[2 * k], xa, acc[0]);
+            acc[1] = simd.mul_add_f32s(w0[2 * k + 1], xb, acc[1]);
+            acc[2] = simd.mul_add_f32s(w1[2 * k], xa, acc[2]);
+            acc[3] = simd.mul_add_f32s(w1[2 * k + 1], xb, acc[3]);
+            acc[4] = simd.mul_add_f32s(w2[2 * k], xa, acc[4]);
+            acc[5] = simd.mul_add_f32s(w2[2 * k + 1], xb, acc[5]);
+            acc[6] = simd.mul_add_f32s(w3[2 * k], xa, acc[6]);
+            acc[7] = simd.mul_add_f32s(w3[2 * k + 1], xb, acc[7]);
+        }
+        if x_head.len() % 2 == 1 {
+            let k = x_head.len() - 1;
+            let x = x_head[k];
+            acc[0] = simd.mul_add_f32s(w0[k], x, acc[0]);
+            acc[2] = simd.mul_add_f32s(w1[k], x, acc[2]);
+            acc[4] = simd.mul_add_f32s(w2[k], x, acc[4]);
+            acc[6] = simd.mul_add_f32s(w3[k], x, acc[6]);
+        }
+        for (r, row) in [r0, r1, r2, r3].into_iter().enumerate() {
+            let sum = simd.reduce_sum_f32s(simd.add_f32s(acc[2 * r], acc[2 * r + 1]));
+            o[r] = finish(b[r] + sum + dot_tail(row));
+        }
     }
-    let pairs = [
-        lanes[0] + lanes[4],
-        lanes[1] + lanes[5],
-        lanes[2] + lanes[6],
-        lanes[3] + lanes[7],
-    ];
-    (pairs[0] + pairs[2]) + (pairs[1] + pairs[3]) + tail
+    // The last rows when the width is not a multiple of four.
+    let rows = row_quads.remainder().chunks_exact(n_in);
+    for ((o, &b), row) in out_quads
+        .into_remainder()
+        .iter_mut()
+        .zip(bias_quads.remainder())
+        .zip(rows)
+    {
+        let w = S::as_simd_f32s(row).0;
+        let mut acc = zero;
+        for (&w, &x) in w.iter().zip(x_head) {
+            acc = simd.mul_add_f32s(w, x, acc);
+        }
+        *o = finish(b + simd.reduce_sum_f32s(acc) + dot_tail(row));
+    }
 }
 
 /// Index of the largest value; the first one on ties (like `argmax` in PyTorch and candle on CPU).

@@ -520,3 +520,36 @@ fn wrong_observation_length_is_an_error() {
     let mut env = Chain::new(6);
     assert!(dqn.run_episode(&mut env, 0).is_err());
 }
+
+#[test]
+fn simd_single_forward_matches_the_kernel_forward_for_odd_sizes() {
+    // Widths that exercise every branch of the SIMD layer: no full vector (5), an odd number of
+    // vectors plus a tail (14 = 8 + 6, 27 = 3 * 8 + 3), an even number with a tail (20), row counts
+    // that are and are not multiples of four (3, 5, 6, 128).
+    for (obs_len, hidden, n_act) in [(5, [6, 9]), (14, [128, 128]), (20, [27, 16]), (27, [13, 8])]
+        .into_iter()
+        .zip([3, 5, 6, 4])
+        .map(|((o, h), a)| (o, h, a))
+    {
+        let arch = Architecture::new(obs_len, &hidden, n_act);
+        let params = arch.init_params(&mut ChaCha8Rng::seed_from_u64(obs_len as u64));
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let batch = random_batch(&mut rng, 8, obs_len, 1);
+        let mut acts = Activations::new(&arch, 8);
+        acts.input_mut().copy_from_slice(&batch.observations);
+        forward(&arch, &params, &mut acts).unwrap();
+        let widest = obs_len.max(hidden[0]).max(hidden[1]).max(n_act);
+        let mut scratch = [vec![0.0; widest], vec![0.0; widest]];
+        for row in 0..8 {
+            let obs = &batch.observations[row * obs_len..(row + 1) * obs_len];
+            let q = forward_one(&arch, &params, obs, &mut scratch).to_vec();
+            assert_eq!(q.len(), n_act);
+            for (a, b) in q.iter().zip(&acts.output()[row * n_act..(row + 1) * n_act]) {
+                assert!(
+                    close(*a, *b, 1e-5),
+                    "sizes {obs_len} {hidden:?} {n_act}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}
