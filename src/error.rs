@@ -7,12 +7,12 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum Error {
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file or directory.
         path: PathBuf,
         /// What the operating system said.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A RON file of the runner (a grid preset) does not parse or is invalid.
     #[error("{path}:{line}:{column}: {message}")]
@@ -41,31 +41,31 @@ pub enum Error {
     #[error("{0}")]
     Invalid(String),
     /// An error of the simulator, with the context of the run.
-    #[error("{context}: {source}")]
+    #[error("{context}: {cause}")]
     Sim {
         /// Which run or file.
         context: String,
         /// The simulator's error.
-        source: robobo_sim::SimError,
+        cause: robobo_sim::SimError,
     },
     /// An error of a reward machine, with the context of the run.
-    #[error("{context}: {source}")]
+    #[error("{context}: {cause}")]
     Machine {
         /// Which run or file.
         context: String,
         /// The machine's error.
-        source: reward_fsm::Error,
+        cause: reward_fsm::Error,
     },
     /// The report could not be written.
-    #[error("report: {0}")]
+    #[error(transparent)]
     Report(#[from] crate::report::ReportError),
     /// An error of the learner, with the context of the run.
-    #[error("{context}: {source}")]
+    #[error("{context}: {cause}")]
     Agent {
         /// Which run or file.
         context: String,
         /// The agent's error.
-        source: agent::Error,
+        cause: agent::Error,
     },
 }
 
@@ -77,7 +77,7 @@ impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Self::Io {
             path: path.into(),
-            source,
+            cause: source,
         }
     }
 }

@@ -49,9 +49,9 @@ pub struct RenderSummary {
 /// Plays the episode and writes the picture.
 pub fn render_episode(options: &RenderOptions) -> Result<RenderSummary> {
     let context = || options.task.display().to_string();
-    let sim = |source| Error::Sim {
+    let sim = |cause| Error::Sim {
         context: context(),
-        source,
+        cause,
     };
     let task = Task::from_path(&options.task).map_err(sim)?;
     let mut env = Env::new(&task).map_err(sim)?;

@@ -67,7 +67,7 @@ impl Scenarios {
             } else {
                 Err(Error::io(
                     path,
-                    std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
+                    std::io::Error::from(std::io::ErrorKind::NotFound),
                 ))
             };
         }

@@ -60,13 +60,13 @@ impl ShapedTask {
     ) -> Result<Self, crate::Error> {
         let env = Env::new(task).map_err(|source| crate::Error::Sim {
             context: task.origin.clone(),
-            source,
+            cause: source,
         })?;
         let bound = machine
             .bind(env.signal_names(), gamma)
             .map_err(|source| crate::Error::Machine {
                 context: format!("binding {} to task {}", machine.origin(), task.origin),
-                source,
+                cause: source,
             })?;
         let len = env.observation_len() + if phase_observation { bound.num_phases() } else { 0 };
         let mut shaped = Self {

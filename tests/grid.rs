@@ -335,3 +335,82 @@ fn a_killed_grid_resumes_without_redoing_finished_runs_and_ends_as_an_uninterrup
         "a resumed grid must give the uninterrupted grid's results, on any number of jobs"
     );
 }
+
+#[test]
+fn bad_input_is_refused_before_training_with_the_valid_choices() {
+    let temp = tempfile::tempdir().unwrap();
+    let out = temp.path().join("never");
+    let bad_signal = temp.path().join("needs_battery.ron");
+    std::fs::write(
+        &bad_signal,
+        r#"Machine(signals: {"battery_level": Number}, initial: "a",
+            phases: [Phase(name: "a", terms: [Term(name: "t", weight: 1.0, expr: "battery_level")])])"#,
+    )
+    .unwrap();
+    let bad_preset = preset(
+        temp.path(),
+        "bad",
+        &TINY.replace(r#""push_home": 2"#, r#""push_hom": 2"#),
+    );
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["grid".into(), "--preset".into(), "quik".into()],
+            "unknown preset \"quik\" (known: paper, quick, smoke)",
+        ),
+        (
+            vec![
+                "train".into(),
+                "--task".into(),
+                "colect".into(),
+                "--reward".into(),
+                "observation".into(),
+            ],
+            "unknown task \"colect\" (known: avoid, collect, push_home)",
+        ),
+        (
+            vec![
+                "train".into(),
+                "--task".into(),
+                "collect".into(),
+                "--reward".into(),
+                "ground_truht".into(),
+            ],
+            "unknown reward \"ground_truht\" (known: ground_truth, observation, state_machine)",
+        ),
+        (
+            vec![
+                "train".into(),
+                "--task".into(),
+                "avoid".into(),
+                "--reward".into(),
+                bad_signal.display().to_string(),
+            ],
+            "battery_level",
+        ),
+        (
+            vec!["grid".into(), "--preset".into(), bad_preset.display().to_string()],
+            "gives no episode count for task \"push_home\"",
+        ),
+        (
+            vec![
+                "grid".into(),
+                "--preset".into(),
+                temp.path().join("absent.ron").display().to_string(),
+            ],
+            "absent.ron",
+        ),
+    ];
+    for (args, expected) in cases {
+        let output = lab().args(&args).arg("--out").arg(&out).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(
+            stderr.starts_with("error: ") && stderr.contains(expected),
+            "{args:?}: expected {expected:?} in {stderr}"
+        );
+        assert!(
+            !out.exists(),
+            "{args:?}: nothing may be written before the inputs are valid"
+        );
+    }
+}

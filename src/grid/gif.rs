@@ -24,7 +24,7 @@ pub fn record_greedy(dqn: &mut Dqn, env: &mut ShapedTask, seed: u64, path: &Path
     loop {
         let action = dqn.act_greedy(env.observation()).map_err(|source| Error::Agent {
             context: context(),
-            source,
+            cause: source,
         })?;
         let step = env
             .step(action)
@@ -39,7 +39,7 @@ pub fn record_greedy(dqn: &mut Dqn, env: &mut ShapedTask, seed: u64, path: &Path
     let partial = path.with_extension("gif.partial");
     recorder.save(&partial).map_err(|source| Error::Sim {
         context: context(),
-        source,
+        cause: source,
     })?;
     std::fs::rename(&partial, path).map_err(|e| Error::io(path, e))?;
     Ok(())

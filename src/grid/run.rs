@@ -65,7 +65,7 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
         let task = load(&path, |text, origin| {
             Task::from_ron_str(text, origin).map_err(|source| Error::Sim {
                 context: format!("task {name:?}"),
-                source,
+                cause: source,
             })
         })?;
         tasks.insert(name.clone(), task);
@@ -79,7 +79,7 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
         let machine = load(&path, |text, origin| {
             Machine::from_ron_str(text, origin).map_err(|source| Error::Machine {
                 context: format!("reward {:?}", variant.machine),
-                source,
+                cause: source,
             })
         })?;
         machines.insert(variant.machine.clone(), machine);
@@ -88,7 +88,7 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
     let agent = load(&agent_path, |text, origin| {
         DqnConfig::from_ron_str(text, origin).map_err(|source| Error::Agent {
             context: format!("agent {:?}", preset.file.agent),
-            source,
+            cause: source,
         })
     })?;
     let grid = Validated {
@@ -230,7 +230,7 @@ impl RunSetup {
 fn agent_error(context: &str) -> impl Fn(agent::Error) -> Error + '_ {
     move |source| Error::Agent {
         context: context.to_string(),
-        source,
+        cause: source,
     }
 }
 
@@ -366,12 +366,12 @@ pub fn load_trained(dir: &Path) -> Result<TrainedRun> {
     })?;
     let task = Task::from_ron_str(&config.task_text, &config.task_file).map_err(|source| Error::Sim {
         context: path.display().to_string(),
-        source,
+        cause: source,
     })?;
     let machine = Machine::from_ron_str(&config.machine_text, &config.machine_file).map_err(|source| {
         Error::Machine {
             context: path.display().to_string(),
-            source,
+            cause: source,
         }
     })?;
     let env = ShapedTask::new(&task, &machine, config.agent.gamma, config.phase_observation)?;
