@@ -272,12 +272,21 @@ impl BoundMachine {
         self.ended = None;
         self.slots_primed = false;
         self.has_prev_regs = false;
-        self.stats = EpisodeStats {
-            term_sums: vec![0.0; def.term_names.len()],
-            phase_steps: vec![0; def.phases.len()],
-            rule_counts: vec![0; def.rules.len()],
-            ..EpisodeStats::default()
-        };
+        // Reuse the vectors: a reset never allocates either.
+        let stats = &mut self.stats;
+        stats.term_sums.clear();
+        stats.term_sums.resize(def.term_names.len(), 0.0);
+        stats.phase_steps.clear();
+        stats.phase_steps.resize(def.phases.len(), 0);
+        stats.rule_counts.clear();
+        stats.rule_counts.resize(def.rules.len(), 0);
+        stats.steps = 0;
+        stats.reward = 0.0;
+        stats.transitions = 0;
+        stats.bonus = 0.0;
+        stats.terminal_reward = 0.0;
+        stats.shaping = 0.0;
+        stats.termination = None;
     }
 
     /// Starts a new episode, given the signals of the environment's reset state: `prev` and `delta` on
@@ -311,6 +320,21 @@ impl BoundMachine {
                 found: values.len(),
             });
         }
+        // Branch-free over the signals; the failing one is looked for only on failure.
+        let mut all_finite = true;
+        let inputs = self.signal_index.iter().zip(self.signal_is_bool.iter());
+        for (reg, (&index, &is_bool)) in self.regs.iter_mut().zip(inputs) {
+            let value = values[index];
+            all_finite &= value.is_finite();
+            *reg = if is_bool {
+                f64::from(u8::from(value != 0.0))
+            } else {
+                value
+            };
+        }
+        if all_finite {
+            return Ok(());
+        }
         for (i, &index) in self.signal_index.iter().enumerate() {
             let value = values[index];
             if !value.is_finite() {
@@ -319,11 +343,6 @@ impl BoundMachine {
                     value,
                 });
             }
-            self.regs[i] = if self.signal_is_bool[i] {
-                f64::from(u8::from(value != 0.0))
-            } else {
-                value
-            };
         }
         Ok(())
     }

@@ -254,24 +254,18 @@ impl Compiler<'_, '_> {
 pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition, Error> {
     // Signals.
     let mut signals: Vec<(String, Type)> = Vec::new();
-    for (name, ty) in &spec.signals {
+    for (i, (name, ty)) in spec.signals.iter().enumerate() {
         let context = format!("signal \"{}\"", name.as_str());
-        if let Some(first) = spec
-            .signals
-            .iter()
-            .find(|(n, _)| n == name && n.ordinal != name.ordinal)
-        {
-            if first.0.ordinal < name.ordinal {
-                let line = loc.at(&first.0).map_or(String::new(), |p| {
-                    format!(" (first declared at {}:{})", p.line, p.column)
-                });
-                return Err(loc.error(
-                    ErrorKind::DuplicateName,
-                    name,
-                    &context,
-                    format!("duplicate signal name{line}"),
-                ));
-            }
+        if let Some((first, _)) = spec.signals[..i].iter().find(|(n, _)| n == name) {
+            let line = loc.at(first).map_or(String::new(), |p| {
+                format!(" (first declared at {}:{})", p.line, p.column)
+            });
+            return Err(loc.error(
+                ErrorKind::DuplicateName,
+                name,
+                &context,
+                format!("duplicate signal name{line}"),
+            ));
         }
         if !is_identifier(name.as_str()) {
             return Err(loc.error(

@@ -171,31 +171,6 @@ impl Literal {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn finds_literals_and_skips_comments() {
-        let src = "A( // \"not this\"\n  x: \"one\", /* \"nor /* nested */ this\" */ y: r#\"two\"#, z: 'c', w: \"a\\\"b\")";
-        let lits = string_literals(src);
-        assert_eq!(lits.len(), 3);
-        assert_eq!(lits[0].position(src), Position { line: 2, column: 6 });
-        assert!(lits[1].raw);
-        assert_eq!(&src[lits[1].content..lits[1].content + 3], "two");
-        assert_eq!(&src[lits[2].content..lits[2].content + 4], "a\\\"b");
-    }
-
-    #[test]
-    fn maps_decoded_offsets_through_escapes() {
-        let src = "x: \"a\\tb c\"";
-        let lit = string_literals(src)[0];
-        // decoded text is "a<TAB>b c": char 2 ('b') is at source column 8 (after the two-character escape).
-        assert_eq!(lit.position_inside(src, 0), Position { line: 1, column: 5 });
-        assert_eq!(lit.position_inside(src, 2), Position { line: 1, column: 8 });
-    }
-}
-
 /// Where the first thing that is not whitespace or a comment is (the start of the top-level value).
 pub(crate) fn first_token(src: &str) -> Position {
     let bytes = src.as_bytes();
@@ -228,4 +203,29 @@ pub(crate) fn first_token(src: &str) -> Position {
         }
     }
     position_of(src, i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_literals_and_skips_comments() {
+        let src = "A( // \"not this\"\n  x: \"one\", /* \"nor /* nested */ this\" */ y: r#\"two\"#, z: 'c', w: \"a\\\"b\")";
+        let lits = string_literals(src);
+        assert_eq!(lits.len(), 3);
+        assert_eq!(lits[0].position(src), Position { line: 2, column: 6 });
+        assert!(lits[1].raw);
+        assert_eq!(&src[lits[1].content..lits[1].content + 3], "two");
+        assert_eq!(&src[lits[2].content..lits[2].content + 4], "a\\\"b");
+    }
+
+    #[test]
+    fn maps_decoded_offsets_through_escapes() {
+        let src = "x: \"a\\tb c\"";
+        let lit = string_literals(src)[0];
+        // decoded text is "a<TAB>b c": char 2 ('b') is at source column 8 (after the two-character escape).
+        assert_eq!(lit.position_inside(src, 0), Position { line: 1, column: 5 });
+        assert_eq!(lit.position_inside(src, 2), Position { line: 1, column: 8 });
+    }
 }

@@ -4,5 +4,7 @@
 mod common;
 #[path = "suite/malformed.rs"]
 mod malformed;
+#[path = "suite/props.rs"]
+mod props;
 #[path = "suite/traces.rs"]
 mod traces;

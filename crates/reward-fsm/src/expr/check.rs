@@ -421,20 +421,29 @@ fn fold_ternary(op: Ternary, a: Expr, b: Expr, c: Expr) -> Expr {
     }
 }
 
-/// Emits the postfix program of a checked expression.
+/// Emits the program of a checked expression.
 pub(crate) fn emit(expr: &Expr) -> Program {
     match expr {
-        Expr::Const(value) => Program::Const(*value),
-        Expr::Reg(reg) => Program::Load(*reg),
-        _ => {
-            let mut code = Vec::new();
-            let mut depth = 0;
-            emit_into(expr, &mut code, 0, &mut depth);
-            Program::Code {
-                code: code.into_boxed_slice(),
-                depth,
+        Expr::Const(value) => return Program::Const(*value),
+        Expr::Reg(reg) => return Program::Load(*reg),
+        Expr::Binary(op, a, b) => {
+            if let (Expr::Reg(reg), Expr::Const(value)) = (&**a, &**b) {
+                return Program::LoadConst(*op, *reg, *value);
             }
         }
+        Expr::Unary(op, x) => {
+            if let Expr::Reg(reg) = **x {
+                return Program::UnaryLoad(*op, reg);
+            }
+        }
+        Expr::Ternary(..) => {}
+    }
+    let mut code = Vec::new();
+    let mut depth = 0;
+    emit_into(expr, &mut code, 0, &mut depth);
+    Program::Code {
+        code: code.into_boxed_slice(),
+        depth,
     }
 }
 
@@ -451,16 +460,16 @@ fn emit_into(expr: &Expr, code: &mut Vec<Op>, height: usize, depth: &mut usize) 
         }
         Expr::Unary(op, x) => {
             emit_into(x, code, height, depth);
-            code.push(Op::Unary(*op));
+            code.push(Op::unary(*op));
         }
         Expr::Binary(op, a, b) => {
             emit_into(a, code, height, depth);
             match **b {
-                Expr::Const(value) => code.push(Op::BinaryConst(*op, value)),
-                Expr::Reg(reg) => code.push(Op::BinaryLoad(*op, reg)),
+                Expr::Const(value) => code.push(Op::binary_const(*op, value)),
+                Expr::Reg(reg) => code.push(Op::binary_load(*op, reg)),
                 _ => {
                     emit_into(b, code, height + 1, depth);
-                    code.push(Op::Binary(*op));
+                    code.push(Op::binary(*op));
                 }
             }
         }
@@ -468,7 +477,7 @@ fn emit_into(expr: &Expr, code: &mut Vec<Op>, height: usize, depth: &mut usize) 
             emit_into(a, code, height, depth);
             emit_into(b, code, height + 1, depth);
             emit_into(c, code, height + 2, depth);
-            code.push(Op::Ternary(*op));
+            code.push(Op::ternary(*op));
         }
     }
 }
