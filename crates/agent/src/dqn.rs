@@ -207,7 +207,9 @@ impl Dqn {
     }
 
     /// Greedy actions for several observations at once (`observations` is `actions.len()` rows of
-    /// [`Dqn::observation_len`]), through one batched forward pass.
+    /// [`Dqn::observation_len`]), through one batched forward pass. The batched product sums in another
+    /// order than [`Dqn::act_greedy`], so the two can differ only where two Q-values agree to about
+    /// 1e-6.
     pub fn act_greedy_batch(&mut self, observations: &[f32], actions: &mut [usize]) -> Result<(), Error> {
         let rows = actions.len();
         let n = self.observation_len();

@@ -553,3 +553,23 @@ fn simd_single_forward_matches_the_kernel_forward_for_odd_sizes() {
         }
     }
 }
+
+#[test]
+fn training_on_parallel_threads_gives_the_sequential_numbers() {
+    // No global state and no thread pool: four agents trained at once on four threads end with the
+    // same weights as the same agents trained one after the other.
+    let train = |seed: u64| {
+        let mut env = Chain::new(6);
+        let mut dqn = Dqn::new(6, 2, &chain_config(), seed).unwrap();
+        for e in 0..25 {
+            dqn.run_episode(&mut env, e).unwrap();
+        }
+        dqn.parameters().to_vec()
+    };
+    let sequential: Vec<Vec<f32>> = (0..4).map(train).collect();
+    let parallel: Vec<Vec<f32>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..4).map(|seed| scope.spawn(move || train(seed))).collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(sequential, parallel);
+}
