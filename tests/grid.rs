@@ -414,3 +414,62 @@ fn bad_input_is_refused_before_training_with_the_valid_choices() {
         );
     }
 }
+
+#[test]
+fn shards_run_apart_and_merged_give_the_whole_grid() {
+    let temp = tempfile::tempdir().unwrap();
+    let preset = preset(temp.path(), "resumable", RESUMABLE);
+    let run = |out: &Path, extra: &[&str]| {
+        let output = lab()
+            .args(["grid", "--jobs", "2", "--preset"])
+            .arg(&preset)
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    };
+    let (whole, first, second, merged) = (
+        temp.path().join("whole"),
+        temp.path().join("first"),
+        temp.path().join("second"),
+        temp.path().join("merged"),
+    );
+    run(&whole, &[]);
+    run(&first, &["--shard", "1/2"]);
+    run(&second, &["--shard", "2/2"]);
+    assert_eq!(run_ids(&first).len() + run_ids(&second).len(), 8);
+    assert!(
+        run_ids(&first).iter().all(|id| !run_ids(&second).contains(id)),
+        "the slices are disjoint"
+    );
+
+    let output = lab()
+        .arg("merge")
+        .arg("--out")
+        .arg(&merged)
+        .arg(&first)
+        .arg(&second)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(String::from_utf8_lossy(&output.stdout).contains("merged 8 runs"));
+    assert_eq!(
+        results_without_wall_time(&merged),
+        results_without_wall_time(&whole)
+    );
+    // The report of the merged grid is the report of the whole grid: same statistics, same winners.
+    assert_eq!(
+        std::fs::read_to_string(merged.join("summary.csv")).unwrap(),
+        std::fs::read_to_string(whole.join("summary.csv")).unwrap()
+    );
+}
