@@ -20,7 +20,8 @@ pub struct CheckReport {
 /// finished episodes, and checks that: they agree bit for bit (observations, signals, flags); every
 /// observation value is finite and within [`Env::observation_bounds`]; every signal is finite; the
 /// observation and signal lengths match the declared ones; `terminated` and `truncated` are never both
-/// set; an episode is truncated exactly at the time limit; and a step with an out-of-range action is an
+/// set; an episode is truncated exactly at the time limit; the camera features match a recount of
+/// the image's pixels; and a step with an out-of-range action is an
 /// error, not a panic.
 pub fn check_env(task: &Task, seed: u64, steps: usize) -> Result<CheckReport, SimError> {
     let fail = |message: String| {
@@ -75,6 +76,11 @@ pub fn check_env(task: &Task, seed: u64, steps: usize) -> Result<CheckReport, Si
             return Err(fail(format!(
                 "signal {} = {v} at step {step}",
                 a.signal_names()[i]
+            )));
+        }
+        if a.camera_features() != a.camera_image().features() {
+            return Err(fail(format!(
+                "camera features disagree with the image at step {step}"
             )));
         }
         if ra.terminated && ra.truncated {

@@ -311,14 +311,13 @@ impl Env {
                 *value = (*value * (1.0 + std * gauss).max(0.0)).min(saturation);
             }
         }
-        self.camera.render(
+        self.features = self.camera.render(
             &self.scene,
             &self.world,
             pose,
             self.task.camera.mount_height as f32,
             self.task.wall_height as f32,
         );
-        self.features = self.camera.features();
 
         let (left, right) = self
             .last_action

@@ -114,25 +114,8 @@ pub fn render_top_down(env: &Env, size: u32) -> RgbImage {
 
     let (p, heading) = world.robot_pose();
     let axis = Vec2::from_angle(heading);
-    let body_centre = ((robot::BODY_FRONT - robot::BODY_BACK) / 2.0) as f32;
-    let body = Obb::new(
-        p.add(axis.scale(body_centre)),
-        heading,
-        Vec2::new(robot::BODY_LENGTH as f32 / 2.0, robot::BODY_WIDTH as f32 / 2.0),
-    );
-    canvas.fill(&body, [235, 235, 235]);
-    if world.pusher {
-        let len = robot::PUSHER_LENGTH as f32;
-        let th = robot::PUSHER_THICKNESS as f32;
-        let x = robot::BODY_FRONT as f32 + len / 2.0;
-        let y = (robot::PUSHER_INNER_WIDTH as f32 + th) / 2.0;
-        for side in [1.0f32, -1.0] {
-            let c = p.add(axis.scale(x)).add(axis.perp().scale(side * y));
-            canvas.fill(
-                &Obb::new(c, heading, Vec2::new(len / 2.0, th / 2.0)),
-                [90, 90, 90],
-            );
-        }
+    for part in world.robot_boxes().iter().flatten() {
+        canvas.fill(part, [235, 235, 235]);
     }
     let nose = p.add(axis.scale(robot::BODY_FRONT as f32));
     canvas.line(p, nose, [20, 20, 20]);

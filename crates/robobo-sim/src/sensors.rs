@@ -147,7 +147,10 @@ pub struct CameraImage {
     depth: Vec<f32>,
     /// Per row: tangent of the ray's elevation. Per column: the ray's angle relative to the heading.
     row_tan: Vec<f32>,
-    column_angle: Vec<f32>,
+    /// Per row: distance to the floor per metre of lens height (infinite at or above the horizon).
+    row_floor: Vec<f32>,
+    /// Per column: the ray's direction in the robot's frame.
+    column_dir: Vec<Vec2>,
     hits: Vec<(f32, f32, f32, Material)>,
 }
 
@@ -170,18 +173,22 @@ impl CameraImage {
         let half_h = (spec.hfov_deg.to_radians() / 2.0).tan();
         let half_v = half_h * h as f64 / w as f64;
         let tilt = spec.tilt_deg.to_radians();
-        let row_tan = (0..h)
+        let row_tan: Vec<f32> = (0..h)
             .map(|r| {
                 let ndc = 1.0 - 2.0 * (r as f64 + 0.5) / h as f64;
                 (tilt + (ndc * half_v).atan()).tan() as f32
             })
             .collect();
         let pan = spec.pan_deg.to_radians();
-        let column_angle = (0..w)
+        let column_dir = (0..w)
             .map(|c| {
                 let ndc = 1.0 - 2.0 * (c as f64 + 0.5) / w as f64;
-                (pan + (ndc * half_h).atan()) as f32
+                Vec2::from_angle((pan + (ndc * half_h).atan()) as f32)
             })
+            .collect();
+        let row_floor = row_tan
+            .iter()
+            .map(|&t: &f32| if t < 0.0 { 1.0 / -t } else { f32::INFINITY })
             .collect();
         Self {
             width: w,
@@ -189,7 +196,8 @@ impl CameraImage {
             materials: vec![0; w * h],
             depth: vec![0.0; w * h],
             row_tan,
-            column_angle,
+            row_floor,
+            column_dir,
             hits: Vec::new(),
         }
     }
@@ -223,7 +231,8 @@ impl CameraImage {
         m.rgb().map(|c| (f32::from(c) * (0.35 + 0.65 * shade)) as u8)
     }
 
-    /// Renders the frame from `pose` with the lens at `mount_height`.
+    /// Renders the frame from `pose` with the lens at `mount_height` and returns its colour features
+    /// (counted while rendering; [`CameraImage::features`] recounts them from the pixels).
     pub(crate) fn render(
         &mut self,
         scene: &[SceneItem],
@@ -231,13 +240,29 @@ impl CameraImage {
         pose: (Vec2, f32),
         mount_height: f32,
         wall_height: f32,
-    ) {
+    ) -> CameraFeatures {
         let (p, heading) = pose;
-        let lens = p.add(Vec2::from_angle(heading).scale(robot::CAMERA_X as f32));
+        let (sin_h, cos_h) = heading.sin_cos();
+        let lens = p.add(Vec2::new(cos_h, sin_h).scale(robot::CAMERA_X as f32));
         let target = world.target;
-        for c in 0..self.width {
-            let dir = Vec2::from_angle(heading + self.column_angle[c]);
+        let (w, h) = (self.width, self.height);
+        let bottom_start = (2 * h).div_ceil(3);
+        let mut green = [0u32; 3];
+        let mut red = [0u32; 3];
+        let mut third_columns = [0u32; 3];
+        let mut green_bottom = 0u32;
+        let mut red_bottom = false;
+        for c in 0..w {
+            let local = self.column_dir[c];
+            let dir = Vec2::new(
+                cos_h * local.x - sin_h * local.y,
+                sin_h * local.x + cos_h * local.y,
+            );
             let t_wall = arena_exit(lens, dir, world.half_arena);
+            // The stretch of this column's ray over the target area: floor hits in it are green.
+            let (target_in, target_out) = target
+                .and_then(|t| t.ray_interval(lens, dir))
+                .unwrap_or((f32::INFINITY, f32::NEG_INFINITY));
             self.hits.clear();
             for item in scene {
                 if let Some((t0, t1)) = item.obb.ray_interval(lens, dir)
@@ -246,34 +271,32 @@ impl CameraImage {
                     self.hits.push((t0, t1, item.height, item.material));
                 }
             }
-            self.hits.sort_by(|a, b| a.0.total_cmp(&b.0));
-            for r in 0..self.height {
+            if self.hits.len() > 1 {
+                self.hits.sort_by(|a, b| a.0.total_cmp(&b.0));
+            }
+            let third = c * 3 / w;
+            third_columns[third] += 1;
+            for r in 0..h {
                 let tan = self.row_tan[r];
-                let t_floor = if tan < 0.0 {
-                    mount_height / -tan
-                } else {
-                    f32::INFINITY
-                };
+                // Where this row's ray meets the floor (infinite for rays at or above the horizon).
+                let t_floor = mount_height * self.row_floor[r];
                 let mut seen = None;
-                for &(t0, t1, h, m) in &self.hits {
+                for &(t0, t1, height, m) in &self.hits {
                     if t_floor < t0 {
                         break;
                     }
-                    let z0 = mount_height + t0 * tan;
-                    let z1 = mount_height + t1 * tan;
-                    if z0 <= h {
+                    if mount_height + t0 * tan <= height {
                         seen = Some((m, t0));
                         break;
                     }
-                    if tan < 0.0 && z1 <= h {
-                        seen = Some((m, (mount_height - h) / -tan));
+                    if tan < 0.0 && mount_height + t1 * tan <= height {
+                        seen = Some((m, (mount_height - height) / -tan));
                         break;
                     }
                 }
                 let (m, d) = seen.unwrap_or_else(|| {
                     if t_floor < t_wall {
-                        let point = lens.add(dir.scale(t_floor));
-                        let m = if target.is_some_and(|t| t.contains(point)) {
+                        let m = if t_floor >= target_in && t_floor <= target_out {
                             Material::Target
                         } else {
                             Material::Floor
@@ -285,10 +308,31 @@ impl CameraImage {
                         (Material::Sky, f32::INFINITY)
                     }
                 });
-                let i = r * self.width + c;
+                let i = r * w + c;
                 self.materials[i] = m as u8;
                 self.depth[i] = d;
+                if m.is_green() {
+                    green[third] += 1;
+                    green_bottom += u32::from(r >= bottom_start);
+                } else if m.is_red() {
+                    red[third] += 1;
+                    red_bottom |= r >= bottom_start;
+                }
             }
+        }
+        let pct = |count: u32, of: u32| {
+            if of == 0 {
+                0.0
+            } else {
+                100.0 * f64::from(count) / f64::from(of)
+            }
+        };
+        let rows = h as u32;
+        CameraFeatures {
+            green: [0, 1, 2].map(|i| pct(green[i], third_columns[i] * rows)),
+            red: [0, 1, 2].map(|i| pct(red[i], third_columns[i] * rows)),
+            green_bottom: pct(green_bottom, (h - bottom_start) as u32 * w as u32),
+            red_bottom,
         }
     }
 

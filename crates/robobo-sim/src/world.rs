@@ -4,8 +4,8 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::{
-    ColliderBuilder, ColliderHandle, IntegrationParameters, MassProperties, PhysicsWorld, RigidBodyBuilder,
-    RigidBodyHandle, Vector,
+    ColliderBuilder, IntegrationParameters, MassProperties, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle,
+    Vector,
 };
 
 use crate::geometry::{Obb, Vec2};
@@ -16,9 +16,8 @@ use crate::task::{StartHeading, Task};
 pub(crate) const CELL: f64 = 0.25;
 
 const WALL_THICKNESS: f32 = 0.2;
-const USER_WALL: u128 = 1;
-const USER_OBSTACLE: u128 = 2;
-const USER_BLOCK: u128 = 3;
+/// The robot touches a wall or obstacle when it is closer than this (m).
+const TOUCH: f32 = 0.002;
 
 /// A static box the sensors see.
 #[derive(Debug, Clone, Copy)]
@@ -38,7 +37,6 @@ pub(crate) struct FoodItem {
 pub(crate) struct World {
     physics: PhysicsWorld,
     robot: RigidBodyHandle,
-    robot_colliders: Vec<ColliderHandle>,
     block: Option<RigidBodyHandle>,
     pub block_half: f32,
     pub block_height: f32,
@@ -228,8 +226,7 @@ impl World {
             physics.colliders.insert(
                 ColliderBuilder::cuboid(hx, hy)
                     .translation(Vector::new(x, y))
-                    .friction(0.3)
-                    .user_data(USER_WALL),
+                    .friction(0.3),
             );
         }
         for o in &layout.obstacles {
@@ -237,14 +234,17 @@ impl World {
                 ColliderBuilder::cuboid(o.obb.half.x, o.obb.half.y)
                     .translation(v(o.obb.centre))
                     .rotation(o.obb.axis.y.atan2(o.obb.axis.x))
-                    .friction(0.3)
-                    .user_data(USER_OBSTACLE),
+                    .friction(0.3),
             );
         }
 
         // The robot: origin at the axle midpoint, centre of mass at the body's centre.
         let body_centre = ((robot::BODY_FRONT - robot::BODY_BACK) / 2.0) as f32;
-        let (l, w) = (robot::BODY_LENGTH as f32, robot::BODY_WIDTH as f32);
+        // The body spans BODY_FRONT ahead of the axle to BODY_BACK behind it (0.199 m of the nominal 0.200).
+        let (l, w) = (
+            (robot::BODY_FRONT + robot::BODY_BACK) as f32,
+            robot::BODY_WIDTH as f32,
+        );
         let inertia = robot::MASS as f32 * (l * l + w * w) / 12.0;
         let robot_body = physics.insert_body(
             RigidBodyBuilder::dynamic()
@@ -257,29 +257,25 @@ impl World {
                 ))
                 .can_sleep(false),
         );
-        let mut robot_colliders = vec![
-            physics.insert_collider(
-                ColliderBuilder::cuboid(l / 2.0, w / 2.0)
-                    .translation(Vector::new(body_centre, 0.0))
-                    .density(0.0)
-                    .friction(0.5),
-                Some(robot_body),
-            ),
-        ];
+        physics.insert_collider(
+            ColliderBuilder::cuboid(l / 2.0, w / 2.0)
+                .translation(Vector::new(body_centre, 0.0))
+                .density(0.0)
+                .friction(0.5),
+            Some(robot_body),
+        );
         if task.pusher {
             let th = robot::PUSHER_THICKNESS as f32;
             let len = robot::PUSHER_LENGTH as f32;
             let x = robot::BODY_FRONT as f32 + len / 2.0;
             let y = (robot::PUSHER_INNER_WIDTH as f32 + th) / 2.0;
             for side in [1.0f32, -1.0] {
-                robot_colliders.push(
-                    physics.insert_collider(
-                        ColliderBuilder::cuboid(len / 2.0, th / 2.0)
-                            .translation(Vector::new(x, side * y))
-                            .density(0.0)
-                            .friction(0.5),
-                        Some(robot_body),
-                    ),
+                physics.insert_collider(
+                    ColliderBuilder::cuboid(len / 2.0, th / 2.0)
+                        .translation(Vector::new(x, side * y))
+                        .density(0.0)
+                        .friction(0.5),
+                    Some(robot_body),
                 );
             }
         }
@@ -297,8 +293,7 @@ impl World {
                     .angular_damping(spec.floor_damping as f32),
                 ColliderBuilder::cuboid(h, h)
                     .density((spec.mass / (spec.size * spec.size)) as f32)
-                    .friction(spec.friction as f32)
-                    .user_data(USER_BLOCK),
+                    .friction(spec.friction as f32),
             );
             block = Some(body);
             block_half = h;
@@ -308,7 +303,6 @@ impl World {
         World {
             physics,
             robot: robot_body,
-            robot_colliders,
             block,
             block_half,
             block_height,
@@ -377,22 +371,53 @@ impl World {
         self.robot_touches_static()
     }
 
+    /// Whether the robot's body or pusher is within [`TOUCH`] of a wall or an obstacle, by geometry:
+    /// rapier's contact points are recycled while bodies move little, so their distances go stale.
     fn robot_touches_static(&self) -> bool {
-        self.robot_colliders.iter().any(|&h| {
-            self.physics.narrow_phase.contact_pairs_with(h).any(|pair| {
-                let other = if pair.collider1 == h {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                pair.has_any_active_contact()
-                    && self
-                        .physics
-                        .colliders
-                        .get(other)
-                        .is_some_and(|c| c.user_data == USER_WALL || c.user_data == USER_OBSTACLE)
-            })
+        let reach = self.half_arena - TOUCH;
+        let grow = Vec2::new(TOUCH, TOUCH);
+        self.robot_boxes().iter().flatten().any(|part| {
+            part.corners()
+                .iter()
+                .any(|c| c.x.abs() >= reach || c.y.abs() >= reach)
+                || self.obstacles.iter().any(|o| {
+                    let grown = Obb {
+                        half: o.obb.half.add(grow),
+                        ..o.obb
+                    };
+                    grown.overlaps(part)
+                })
         })
+    }
+
+    /// The robot's body and, with the pusher, its two prongs, in world coordinates.
+    pub fn robot_boxes(&self) -> [Option<Obb>; 3] {
+        let (p, heading) = self.robot_pose();
+        let axis = Vec2::from_angle(heading);
+        let body_centre = ((robot::BODY_FRONT - robot::BODY_BACK) / 2.0) as f32;
+        let body = Obb {
+            centre: p.add(axis.scale(body_centre)),
+            axis,
+            half: Vec2::new(
+                (robot::BODY_FRONT + robot::BODY_BACK) as f32 / 2.0,
+                robot::BODY_WIDTH as f32 / 2.0,
+            ),
+        };
+        let mut boxes = [Some(body), None, None];
+        if self.pusher {
+            let len = robot::PUSHER_LENGTH as f32;
+            let th = robot::PUSHER_THICKNESS as f32;
+            let x = robot::BODY_FRONT as f32 + len / 2.0;
+            let y = (robot::PUSHER_INNER_WIDTH as f32 + th) / 2.0;
+            for (slot, side) in boxes[1..].iter_mut().zip([1.0f32, -1.0]) {
+                *slot = Some(Obb {
+                    centre: p.add(axis.scale(x)).add(axis.perp().scale(side * y)),
+                    axis,
+                    half: Vec2::new(len / 2.0, th / 2.0),
+                });
+            }
+        }
+        boxes
     }
 
     /// The robot's front zone, where touching a food block collects it.

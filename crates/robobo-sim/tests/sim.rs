@@ -162,6 +162,7 @@ fn front_ir_rises_toward_a_wall_and_matches_the_formula() {
                 "d = {d}: {reading} vs {expected}"
             );
             assert!(reading > previous, "the reading rises as the wall nears");
+            assert_eq!(sig(&env, "collided"), 0.0, "d = {d}: not touching yet");
             checked += 1;
         }
         previous = reading;
@@ -429,14 +430,15 @@ fn trajectory_digest(task: &Task, seed: u64, steps: usize) -> u64 {
 /// task files. If the change is intended, say so in the commit and update the constant; if not, it is
 /// a determinism or portability bug.
 const GOLDEN: [(&str, u64); 3] = [
-    ("avoid", 0xe5df772f8a460f97),
-    ("collect", 0x400acc219a980c32),
-    ("push_home", 0x09c660de217f62fb),
+    ("avoid", 0xce83551def115a1a),
+    ("collect", 0x329ad3d7f5a81b14),
+    ("push_home", 0xd5cf249ba07ffedf),
 ];
 
 #[test]
 fn seeded_trajectories_match_the_golden_digests() {
-    for (name, golden) in GOLDEN {
+    let mut digests = Vec::new();
+    for (name, _) in GOLDEN {
         let task = load(name);
         let digest = trajectory_digest(&task, 42, 600);
         assert_eq!(
@@ -449,8 +451,13 @@ fn seeded_trajectories_match_the_golden_digests() {
             trajectory_digest(&task, 43, 600),
             "{name}: the seed changes nothing"
         );
-        assert_eq!(digest, golden, "{name}: digest {digest:#018x}");
+        digests.push((name, digest));
     }
+    let shown: Vec<String> = digests
+        .iter()
+        .map(|(n, d)| format!("(\"{n}\", {d:#018x})"))
+        .collect();
+    assert_eq!(digests, GOLDEN, "digests now: [{}]", shown.join(", "));
 }
 
 #[test]
