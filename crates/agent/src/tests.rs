@@ -573,3 +573,66 @@ fn training_on_parallel_threads_gives_the_sequential_numbers() {
     });
     assert_eq!(sequential, parallel);
 }
+
+#[test]
+fn updates_and_target_copies_follow_the_schedule() {
+    // Every episode of a 30-cell chain truncates after 20 steps. learning_starts 200, an update every
+    // 4 steps of 2 gradient steps: steps 204, 208, ..., 300 -> 25 updates -> 50 gradient steps after
+    // 300 steps. The target is copied at steps divisible by 100 after step 200: only at step 300.
+    let config = DqnConfig {
+        learning_starts: 200,
+        train_frequency: 4,
+        gradient_steps: 2,
+        target_update: TargetUpdate::Hard { every_steps: 100 },
+        ..chain_config()
+    };
+    let mut env = Chain::new(30);
+    let mut dqn = Dqn::new(30, 2, &config, 2).unwrap();
+    for e in 0..14 {
+        dqn.run_episode(&mut env, e).unwrap();
+    }
+    assert_eq!(dqn.total_steps(), 280);
+    assert_eq!(dqn.updates(), 2 * 20); // steps 204, 208, ..., 280: 20 updates
+    assert_ne!(dqn.parameters(), dqn.target_parameters());
+    let report = dqn.run_episode(&mut env, 14).unwrap();
+    assert_eq!(report.updates, 2 * 5); // steps 284, 288, ..., 300: 5 updates
+    assert_eq!(dqn.updates(), 50);
+    assert_eq!(dqn.parameters(), dqn.target_parameters());
+    assert!(report.mean_loss.is_some_and(|l| l.is_finite() && l >= 0.0));
+}
+
+#[test]
+fn polyak_update_mixes_by_tau() {
+    let config = DqnConfig {
+        target_update: TargetUpdate::Polyak {
+            tau: 0.25,
+            every_steps: 1,
+        },
+        ..small_config()
+    };
+    let mut dqn = Dqn::new(3, 2, &config, 0).unwrap();
+    dqn.learner.online.iter_mut().for_each(|p| *p = 2.0);
+    dqn.learner.target.iter_mut().for_each(|p| *p = -2.0);
+    dqn.update_target();
+    // 0.25 * 2 + 0.75 * -2 = -1.
+    assert!(dqn.target_parameters().iter().all(|&t| t == -1.0));
+}
+
+#[test]
+fn a_checkpoint_that_disagrees_with_its_weights_is_refused() {
+    let dqn = Dqn::new(6, 2, &chain_config(), 5).unwrap();
+    let dir = std::env::temp_dir().join(format!("agent-bad-checkpoint-{}", std::process::id()));
+    dqn.save(&dir).unwrap();
+    let meta = dir.join(crate::checkpoint::META_FILE);
+    let text = std::fs::read_to_string(&meta).unwrap();
+    std::fs::write(&meta, text.replace("observation_len: 6", "observation_len: 7")).unwrap();
+    let err = Dqn::load(&dir, 0).unwrap_err();
+    assert!(matches!(err.kind(), ErrorKind::Checkpoint { .. }), "{err}");
+    let text = err.to_string();
+    assert!(
+        text.contains("weights.safetensors") && text.contains("online.layer0.weight"),
+        "{text}"
+    );
+    assert!(text.contains("[128, 6]") && text.contains("[128, 7]"), "{text}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
