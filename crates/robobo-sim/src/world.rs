@@ -211,6 +211,9 @@ impl World {
             // contact found only after the step sinks by the whole step.
             normalized_allowed_linear_error: 0.001,
             normalized_prediction_distance: 0.05,
+            // A contact pair keeps its points until the bodies drift 2 mm (default 5 cm, a quarter of the
+            // robot): stale points let the robot sink into walls.
+            normalized_contact_recycle_distance: 0.002,
             ..IntegrationParameters::default()
         };
         let half = (task.arena_size / 2.0) as f32;

@@ -389,8 +389,9 @@ fn no_tunnelling_through_walls_at_full_speed_over_100000_steps() {
         collisions > 1000,
         "the robot hit walls and obstacles ({collisions} steps)"
     );
-    // The contact solver lets a corner sink a few millimetres into the 0.2 m thick wall when the robot
-    // spins into it at full speed (corner speed 0.8 m/s); it never gets through.
+    // The contact solver may let a corner sink up to its 1 mm allowed error into the 0.2 m thick wall
+    // (0.33 mm at worst over this run); with rapier's default contact recycling (points kept until the
+    // bodies drift 5 cm) it was 9 mm.
     eprintln!("deepest wall penetration {:.2} mm", deepest * 1000.0);
 }
 
@@ -430,9 +431,9 @@ fn trajectory_digest(task: &Task, seed: u64, steps: usize) -> u64 {
 /// task files. If the change is intended, say so in the commit and update the constant; if not, it is
 /// a determinism or portability bug.
 const GOLDEN: [(&str, u64); 3] = [
-    ("avoid", 0xce83551def115a1a),
-    ("collect", 0x329ad3d7f5a81b14),
-    ("push_home", 0xd5cf249ba07ffedf),
+    ("avoid", 0x8d7e989ab9900a8b),
+    ("collect", 0x5df4c2ebf435872e),
+    ("push_home", 0x25a4953cbd130035),
 ];
 
 #[test]
