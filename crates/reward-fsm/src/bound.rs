@@ -123,7 +123,6 @@ pub struct BoundMachine {
     /// The registers of the previous step (for counterfactual potentials).
     prev_regs: Vec<f64>,
     has_prev_regs: bool,
-    stack: Vec<f64>,
     /// Per slot: the argument's previous value, and the running average (ema slots).
     slot_prev: Vec<f64>,
     slot_ema: Vec<f64>,
@@ -186,7 +185,6 @@ impl BoundMachine {
             regs: vec![0.0; registers],
             prev_regs: vec![0.0; registers],
             has_prev_regs: false,
-            stack: vec![0.0; def.stack_depth],
             slot_prev: vec![0.0; slots],
             slot_ema: vec![0.0; slots],
             pending_prev: vec![0.0; slots],
@@ -202,6 +200,10 @@ impl BoundMachine {
             stats: EpisodeStats::default(),
             machine: machine.clone(),
         };
+        let constants =
+            bound.machine.def.const_base..bound.machine.def.const_base + bound.machine.def.constants.len();
+        bound.regs[constants.clone()].copy_from_slice(&bound.machine.def.constants);
+        bound.prev_regs[constants].copy_from_slice(&bound.machine.def.constants);
         bound.reset();
         Ok(bound)
     }
@@ -305,9 +307,10 @@ impl BoundMachine {
         self.commit_slots();
         let def = &*self.machine.def;
         if let Some(potential) = &def.phases[self.phase].potential {
-            self.potential = potential.eval(&self.regs, &mut self.stack);
+            self.potential = potential.eval(&mut self.regs);
         }
-        self.prev_regs.copy_from_slice(&self.regs);
+        let inputs = def.const_base;
+        self.prev_regs[..inputs].copy_from_slice(&self.regs[..inputs]);
         self.has_prev_regs = true;
         Ok(())
     }
@@ -352,7 +355,7 @@ impl BoundMachine {
         let def = &*self.machine.def;
         let base = def.slot_base();
         for (i, slot) in def.slots.iter().enumerate() {
-            let arg = slot.arg.eval(&self.regs, &mut self.stack);
+            let arg = slot.arg.eval(&mut self.regs);
             self.pending_prev[i] = arg;
             self.pending_ema[i] = arg;
             self.regs[base + i] = match slot.kind {
@@ -371,7 +374,7 @@ impl BoundMachine {
         let def = &*self.machine.def;
         let base = def.slot_base();
         for (i, slot) in def.slots.iter().enumerate() {
-            let arg = slot.arg.eval(&self.regs, &mut self.stack);
+            let arg = slot.arg.eval(&mut self.regs);
             self.pending_prev[i] = arg;
             self.regs[base + i] = match slot.kind {
                 SlotKind::Prev => self.slot_prev[i],
@@ -420,14 +423,14 @@ impl BoundMachine {
         self.terms.fill(0.0);
         let mut term_total = 0.0;
         for term in &phase.terms {
-            let contribution = term.weight * term.program.eval(&self.regs, &mut self.stack);
+            let contribution = term.weight * term.program.eval(&mut self.regs);
             self.terms[term.component] += contribution;
             term_total += contribution;
         }
 
         let mut terminal = None;
         for &t in &phase.terminals {
-            if def.terminals[t].guard.eval(&self.regs, &mut self.stack) != 0.0 {
+            if def.terminals[t].guard.eval(&mut self.regs) != 0.0 {
                 terminal = Some(t);
                 break;
             }
@@ -437,7 +440,7 @@ impl BoundMachine {
         if terminal.is_none() {
             for &r in &phase.rules {
                 let rule = &def.rules[r];
-                let holds = rule.guard.eval(&self.regs, &mut self.stack) != 0.0;
+                let holds = rule.guard.eval(&mut self.regs) != 0.0;
                 let count = if holds { self.dwell[r] + 1 } else { 0 };
                 self.dwell[r] = count;
                 if count >= rule.dwell {
@@ -454,7 +457,7 @@ impl BoundMachine {
         let mut shaping = 0.0;
         if def.shaping {
             let next_potential = match (&def.phases[next].potential, terminated) {
-                (Some(potential), false) => potential.eval(&self.regs, &mut self.stack),
+                (Some(potential), false) => potential.eval(&mut self.regs),
                 _ => 0.0,
             };
             shaping = self.gamma * next_potential - self.potential;
@@ -464,14 +467,15 @@ impl BoundMachine {
         if !reward.is_finite() {
             self.ended = Some(usize::MAX);
             let parts = (term_total, bonus, terminal_reward, shaping, reward);
-            return Err(non_finite_part(def, start, &self.regs, &mut self.stack, parts));
+            return Err(non_finite_part(def, start, &mut self.regs, parts));
         }
 
         self.slot_prev.copy_from_slice(&self.pending_prev);
         self.slot_ema.copy_from_slice(&self.pending_ema);
         self.slots_primed = true;
         if def.shaping {
-            self.prev_regs.copy_from_slice(&self.regs);
+            let inputs = def.const_base;
+            self.prev_regs[..inputs].copy_from_slice(&self.regs[..inputs]);
             self.has_prev_regs = true;
         }
         self.episode_step += 1;
@@ -559,26 +563,26 @@ impl BoundMachine {
             let phase = &def.phases[u];
             let phi_now = match (&phase.potential, current, self.has_prev_regs) {
                 (_, true, _) => self.potential,
-                (Some(potential), false, true) => potential.eval(&self.prev_regs, &mut self.stack),
+                (Some(potential), false, true) => potential.eval(&mut self.prev_regs),
                 _ => 0.0,
             };
             self.regs[sip] = if current { actual_sip } else { 1.0 };
             let mut reward = 0.0;
             for term in &phase.terms {
-                reward += term.weight * term.program.eval(&self.regs, &mut self.stack);
+                reward += term.weight * term.program.eval(&mut self.regs);
             }
             let terminal = phase
                 .terminals
                 .iter()
                 .copied()
-                .find(|&t| def.terminals[t].guard.eval(&self.regs, &mut self.stack) != 0.0);
+                .find(|&t| def.terminals[t].guard.eval(&mut self.regs) != 0.0);
             let mut next = u;
             if let Some(t) = terminal {
                 reward += def.terminals[t].reward;
             } else {
                 for &r in &phase.rules {
                     let rule = &def.rules[r];
-                    if rule.guard.eval(&self.regs, &mut self.stack) != 0.0 {
+                    if rule.guard.eval(&mut self.regs) != 0.0 {
                         let accumulated = if current { self.dwell[r] } else { 0 };
                         if accumulated + 1 >= rule.dwell {
                             next = rule.to;
@@ -591,9 +595,7 @@ impl BoundMachine {
             let kind = terminal.map(|t| def.terminals[t].kind);
             if def.shaping {
                 let phi_next = match (&def.phases[next].potential, kind) {
-                    (Some(potential), None | Some(TerminalKind::Truncated)) => {
-                        potential.eval(&self.regs, &mut self.stack)
-                    }
+                    (Some(potential), None | Some(TerminalKind::Truncated)) => potential.eval(&mut self.regs),
                     _ => 0.0,
                 };
                 reward += self.gamma * phi_next - phi_now;
@@ -613,14 +615,13 @@ impl BoundMachine {
 fn non_finite_part(
     def: &Definition,
     phase: usize,
-    regs: &[f64],
-    stack: &mut [f64],
+    regs: &mut [f64],
     (terms, bonus, terminal, shaping, reward): (f64, f64, f64, f64, f64),
 ) -> StepError {
     let phase = &def.phases[phase];
     if !terms.is_finite() {
         for term in &phase.terms {
-            let value = term.weight * term.program.eval(regs, stack);
+            let value = term.weight * term.program.eval(regs);
             if !value.is_finite() {
                 return StepError::NonFiniteReward {
                     part: format!("term \"{}\" in phase \"{}\"", term.name, phase.name),

@@ -20,15 +20,19 @@ pub(crate) struct Definition {
     pub(crate) initial: usize,
     /// Some phase has a potential: shaping is on.
     pub(crate) shaping: bool,
-    /// The stack the longest program needs.
-    pub(crate) stack_depth: usize,
+    /// The constants' registers start here (after the inputs); they hold `constants`.
+    pub(crate) const_base: usize,
+    pub(crate) constants: Vec<f64>,
+    /// The size of the register file (inputs, constants, temporaries).
+    pub(crate) registers: usize,
     pub(crate) warnings: Vec<Warning>,
 }
 
 impl Definition {
-    /// Registers: the signals, `episode_step`, `steps_in_phase`, then one per slot.
+    /// Registers: the signals, `episode_step`, `steps_in_phase`, one per slot (the inputs of a step), then
+    /// the constants and the temporaries.
     pub(crate) fn register_count(&self) -> usize {
-        self.slot_base() + self.slots.len()
+        self.registers
     }
     pub(crate) fn episode_step_register(&self) -> usize {
         self.signals.len()
@@ -331,6 +335,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
         Some(name) => compiler.phase(name, "initial")?,
     };
 
+    let mut emitter = expr::Emitter::default();
     let mut scope = Scope {
         signals: &signals,
         builtins: signals.len() as u32,
@@ -388,7 +393,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 name: term.name.as_str().to_string(),
                 component,
                 weight,
-                program: expr::emit(&expr),
+                program: emitter.emit(&expr),
             });
         }
         let on_enter = compiler.finite(phase.on_enter, "`on_enter`", &phase.name, &phase_context)?;
@@ -401,7 +406,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 } else {
                     "machine potential".to_string()
                 };
-                Some(expr::emit(&compiler.expression(
+                Some(emitter.emit(&compiler.expression(
                     &mut scope,
                     text,
                     Some((Type::Number, "a potential")),
@@ -445,7 +450,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 kind: RuleKind::Transition,
                 from: vec![phase_index],
                 to,
-                guard: expr::emit(&guard),
+                guard: emitter.emit(&guard),
                 guard_text: transition.when.as_str().to_string(),
                 dwell: transition.dwell,
                 bonus,
@@ -521,7 +526,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
             kind: RuleKind::Fallback,
             from,
             to,
-            guard: expr::emit(&guard),
+            guard: emitter.emit(&guard),
             guard_text: fallback.when.as_str().to_string(),
             dwell: fallback.dwell,
             bonus,
@@ -579,35 +584,40 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
         terminals.push(Terminal {
             name: terminal.name.as_str().to_string(),
             kind: terminal.kind,
-            guard: expr::emit(&guard),
+            guard: emitter.emit(&guard),
             reward,
             phases: in_phases,
         });
     }
 
     let warnings = warnings(loc, &spec, &phases, &rules, &rule_literals, &guard_exprs, initial);
-    let slots: Vec<Slot> = scope
+    let mut slots: Vec<Slot> = scope
         .slots
         .iter()
         .map(|s| Slot {
             kind: s.kind.clone(),
-            arg: expr::emit(&s.arg),
+            arg: emitter.emit(&s.arg),
         })
         .collect();
-    let stack_depth = phases
-        .iter()
-        .flat_map(|p| {
-            p.terms
-                .iter()
-                .map(|t| t.program.depth())
-                .chain(p.potential.iter().map(Program::depth))
-        })
-        .chain(rules.iter().map(|r| r.guard.depth()))
-        .chain(terminals.iter().map(|t| t.guard.depth()))
-        .chain(slots.iter().map(|s| s.arg.depth()))
-        .max()
-        .unwrap_or(0)
-        .max(1);
+    // Constants and temporaries go after the inputs (signals, built-ins, slots).
+    let (layout, resolve) = emitter.finish(signals.len() + BUILTINS.len() + slots.len());
+    for phase in &mut phases {
+        for term in &mut phase.terms {
+            term.program.resolve(&resolve);
+        }
+        if let Some(potential) = &mut phase.potential {
+            potential.resolve(&resolve);
+        }
+    }
+    for rule in &mut rules {
+        rule.guard.resolve(&resolve);
+    }
+    for terminal in &mut terminals {
+        terminal.guard.resolve(&resolve);
+    }
+    for slot in &mut slots {
+        slot.arg.resolve(&resolve);
+    }
     Ok(Definition {
         origin: loc.origin.to_string(),
         spec,
@@ -619,7 +629,9 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
         slots,
         initial,
         shaping,
-        stack_depth,
+        const_base: layout.const_base,
+        constants: layout.constants,
+        registers: layout.registers,
         warnings,
     })
 }

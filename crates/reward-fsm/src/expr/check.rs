@@ -1,7 +1,9 @@
 //! Syntax tree -> typed, constant-folded tree -> [`Program`]. Names are resolved to registers here, once.
 
 use super::parse::{BinaryOp, Node, NodeKind, UnaryOp};
-use super::program::{Binary, Op, Program, Ternary, Unary, apply_binary, apply_ternary, apply_unary};
+use super::program::{
+    Binary, Instr, Kind, Program, Ternary, Unary, apply_binary, apply_ternary, apply_unary,
+};
 
 /// The type of an expression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -421,63 +423,124 @@ fn fold_ternary(op: Ternary, a: Expr, b: Expr, c: Expr) -> Expr {
     }
 }
 
-/// Emits the program of a checked expression.
-pub(crate) fn emit(expr: &Expr) -> Program {
-    match expr {
-        Expr::Const(value) => return Program::Const(*value),
-        Expr::Reg(reg) => return Program::Load(*reg),
-        Expr::Binary(op, a, b) => {
-            if let (Expr::Reg(reg), Expr::Const(value)) = (&**a, &**b) {
-                return Program::LoadConst(*op, *reg, *value);
-            }
-        }
-        Expr::Unary(op, x) => {
-            if let Expr::Reg(reg) = **x {
-                return Program::UnaryLoad(*op, reg);
-            }
-        }
-        Expr::Ternary(..) => {}
-    }
-    let mut code = Vec::new();
-    let mut depth = 0;
-    emit_into(expr, &mut code, 0, &mut depth);
-    Program::Code {
-        code: code.into_boxed_slice(),
-        depth,
-    }
+/// Operands of constants and temporaries before their registers are known: tagged in the top bits.
+const CONST_TAG: u32 = 1 << 30;
+const TEMP_TAG: u32 = 2 << 30;
+const TAGS: u32 = 3 << 30;
+
+/// Emits programs for a whole machine, sharing one pool of constants and one area of temporaries.
+/// After the last program, [`Emitter::finish`] gives the register layout and resolves the operands.
+#[derive(Debug, Default)]
+pub(crate) struct Emitter {
+    constants: Vec<f64>,
+    temps_in_use: u32,
+    temps: u32,
 }
 
-/// Appends the code of `expr`, which starts with `height` values on the stack.
-fn emit_into(expr: &Expr, code: &mut Vec<Op>, height: usize, depth: &mut usize) {
-    match expr {
-        Expr::Const(value) => {
-            code.push(Op::Const(*value));
-            *depth = (*depth).max(height + 1);
-        }
-        Expr::Reg(reg) => {
-            code.push(Op::Load(*reg));
-            *depth = (*depth).max(height + 1);
-        }
-        Expr::Unary(op, x) => {
-            emit_into(x, code, height, depth);
-            code.push(Op::unary(*op));
-        }
-        Expr::Binary(op, a, b) => {
-            emit_into(a, code, height, depth);
-            match **b {
-                Expr::Const(value) => code.push(Op::binary_const(*op, value)),
-                Expr::Reg(reg) => code.push(Op::binary_load(*op, reg)),
-                _ => {
-                    emit_into(b, code, height + 1, depth);
-                    code.push(Op::binary(*op));
+/// Where the constants and temporaries are in the register file.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Layout {
+    pub(crate) constants: Vec<f64>,
+    pub(crate) const_base: usize,
+    pub(crate) registers: usize,
+}
+
+impl Emitter {
+    /// The program of a checked expression.
+    pub(crate) fn emit(&mut self, expr: &Expr) -> Program {
+        match expr {
+            Expr::Const(value) => return Program::Const(*value),
+            Expr::Reg(reg) => return Program::Load(*reg),
+            Expr::Binary(op, a, b) => {
+                if let (Expr::Reg(reg), Expr::Const(value)) = (&**a, &**b) {
+                    return Program::LoadConst(*op, *reg, *value);
                 }
             }
+            Expr::Unary(op, x) => {
+                if let Expr::Reg(reg) = **x {
+                    return Program::UnaryLoad(*op, reg);
+                }
+            }
+            Expr::Ternary(..) => {}
         }
-        Expr::Ternary(op, a, b, c) => {
-            emit_into(a, code, height, depth);
-            emit_into(b, code, height + 1, depth);
-            emit_into(c, code, height + 2, depth);
-            code.push(Op::ternary(*op));
+        let mut code = Vec::new();
+        self.temps_in_use = 0;
+        self.operand(expr, &mut code);
+        Program::Code(code.into_boxed_slice())
+    }
+
+    fn constant(&mut self, value: f64) -> u32 {
+        let index = match self.constants.iter().position(|c| c.to_bits() == value.to_bits()) {
+            Some(i) => i,
+            None => {
+                self.constants.push(value);
+                self.constants.len() - 1
+            }
+        };
+        CONST_TAG | index as u32
+    }
+
+    fn release(&mut self, operand: u32) {
+        if operand & TAGS == TEMP_TAG {
+            self.temps_in_use -= 1;
         }
+    }
+
+    fn temp(&mut self) -> u32 {
+        let t = self.temps_in_use;
+        self.temps_in_use += 1;
+        self.temps = self.temps.max(self.temps_in_use);
+        TEMP_TAG | t
+    }
+
+    /// Emits the code computing `expr` and returns the operand that holds it. Temporaries are used as a
+    /// stack: operands are released (last first) before the result is allocated.
+    fn operand(&mut self, expr: &Expr, code: &mut Vec<Instr>) -> u32 {
+        let (kind, a, b, c) = match expr {
+            Expr::Const(value) => return self.constant(*value),
+            Expr::Reg(reg) => return *reg,
+            Expr::Unary(op, x) => {
+                let a = self.operand(x, code);
+                self.release(a);
+                (Kind::unary(*op), a, a, a)
+            }
+            Expr::Binary(op, x, y) => {
+                let a = self.operand(x, code);
+                let b = self.operand(y, code);
+                self.release(b);
+                self.release(a);
+                (Kind::binary(*op), a, b, b)
+            }
+            Expr::Ternary(op, x, y, z) => {
+                let a = self.operand(x, code);
+                let b = self.operand(y, code);
+                let c = self.operand(z, code);
+                self.release(c);
+                self.release(b);
+                self.release(a);
+                (Kind::ternary(*op), a, b, c)
+            }
+        };
+        let dst = self.temp();
+        code.push(Instr { kind, dst, a, b, c });
+        dst
+    }
+
+    /// The layout, with constants and temporaries placed after the first `inputs` registers; `resolve`
+    /// maps a program's placeholder operands to registers.
+    pub(crate) fn finish(self, inputs: usize) -> (Layout, impl Fn(u32) -> u32) {
+        let const_base = inputs as u32;
+        let temp_base = const_base + self.constants.len() as u32;
+        let layout = Layout {
+            registers: temp_base as usize + self.temps as usize,
+            const_base: const_base as usize,
+            constants: self.constants,
+        };
+        let resolve = move |operand: u32| match operand & TAGS {
+            CONST_TAG => const_base + (operand & !TAGS),
+            TEMP_TAG => temp_base + (operand & !TAGS),
+            _ => operand,
+        };
+        (layout, resolve)
     }
 }

@@ -4,7 +4,7 @@ mod check;
 mod parse;
 mod program;
 
-pub(crate) use check::{BUILTINS, CheckErrorKind, Expr, Scope, SlotKind, Type, emit};
+pub(crate) use check::{BUILTINS, CheckErrorKind, Emitter, Expr, Scope, SlotKind, Type};
 pub(crate) use program::Program;
 
 /// Why an expression was rejected.

@@ -99,15 +99,9 @@ pub(crate) fn apply_ternary(op: Ternary, a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
-/// One instruction. Binary operations come in three forms (both operands on the stack; the right one
-/// a constant; the right one a register) so that each instruction is one dispatch.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Op {
-    Const(f64),
-    Load(u32),
-    Neg,
-    Not,
-    Abs,
+/// An operation (the operands are registers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Kind {
     Add,
     Sub,
     Mul,
@@ -122,117 +116,59 @@ pub(crate) enum Op {
     Ne,
     And,
     Or,
-    AddK(f64),
-    SubK(f64),
-    MulK(f64),
-    DivK(f64),
-    MinK(f64),
-    MaxK(f64),
-    LtK(f64),
-    LeK(f64),
-    GtK(f64),
-    GeK(f64),
-    EqK(f64),
-    NeK(f64),
-    AndK(f64),
-    OrK(f64),
-    AddR(u32),
-    SubR(u32),
-    MulR(u32),
-    DivR(u32),
-    MinR(u32),
-    MaxR(u32),
-    LtR(u32),
-    LeR(u32),
-    GtR(u32),
-    GeR(u32),
-    EqR(u32),
-    NeR(u32),
-    AndR(u32),
-    OrR(u32),
+    Neg,
+    Not,
+    Abs,
     Clamp,
     Band,
     Select,
 }
 
-impl Op {
-    /// The instruction for `op` with both operands on the stack.
-    pub(crate) fn binary(op: Binary) -> Op {
+impl Kind {
+    pub(crate) fn binary(op: Binary) -> Kind {
         match op {
-            Binary::Add => Op::Add,
-            Binary::Sub => Op::Sub,
-            Binary::Mul => Op::Mul,
-            Binary::Div => Op::Div,
-            Binary::Min => Op::Min,
-            Binary::Max => Op::Max,
-            Binary::Lt => Op::Lt,
-            Binary::Le => Op::Le,
-            Binary::Gt => Op::Gt,
-            Binary::Ge => Op::Ge,
-            Binary::Eq => Op::Eq,
-            Binary::Ne => Op::Ne,
-            Binary::And => Op::And,
-            Binary::Or => Op::Or,
+            Binary::Add => Kind::Add,
+            Binary::Sub => Kind::Sub,
+            Binary::Mul => Kind::Mul,
+            Binary::Div => Kind::Div,
+            Binary::Min => Kind::Min,
+            Binary::Max => Kind::Max,
+            Binary::Lt => Kind::Lt,
+            Binary::Le => Kind::Le,
+            Binary::Gt => Kind::Gt,
+            Binary::Ge => Kind::Ge,
+            Binary::Eq => Kind::Eq,
+            Binary::Ne => Kind::Ne,
+            Binary::And => Kind::And,
+            Binary::Or => Kind::Or,
         }
     }
 
-    /// The instruction for `op` with a constant right operand.
-    pub(crate) fn binary_const(op: Binary, value: f64) -> Op {
+    pub(crate) fn unary(op: Unary) -> Kind {
         match op {
-            Binary::Add => Op::AddK(value),
-            Binary::Sub => Op::SubK(value),
-            Binary::Mul => Op::MulK(value),
-            Binary::Div => Op::DivK(value),
-            Binary::Min => Op::MinK(value),
-            Binary::Max => Op::MaxK(value),
-            Binary::Lt => Op::LtK(value),
-            Binary::Le => Op::LeK(value),
-            Binary::Gt => Op::GtK(value),
-            Binary::Ge => Op::GeK(value),
-            Binary::Eq => Op::EqK(value),
-            Binary::Ne => Op::NeK(value),
-            Binary::And => Op::AndK(value),
-            Binary::Or => Op::OrK(value),
+            Unary::Neg => Kind::Neg,
+            Unary::Not => Kind::Not,
+            Unary::Abs => Kind::Abs,
         }
     }
 
-    /// The instruction for `op` with a register right operand.
-    pub(crate) fn binary_load(op: Binary, reg: u32) -> Op {
+    pub(crate) fn ternary(op: Ternary) -> Kind {
         match op {
-            Binary::Add => Op::AddR(reg),
-            Binary::Sub => Op::SubR(reg),
-            Binary::Mul => Op::MulR(reg),
-            Binary::Div => Op::DivR(reg),
-            Binary::Min => Op::MinR(reg),
-            Binary::Max => Op::MaxR(reg),
-            Binary::Lt => Op::LtR(reg),
-            Binary::Le => Op::LeR(reg),
-            Binary::Gt => Op::GtR(reg),
-            Binary::Ge => Op::GeR(reg),
-            Binary::Eq => Op::EqR(reg),
-            Binary::Ne => Op::NeR(reg),
-            Binary::And => Op::AndR(reg),
-            Binary::Or => Op::OrR(reg),
+            Ternary::Clamp => Kind::Clamp,
+            Ternary::Band => Kind::Band,
+            Ternary::Select => Kind::Select,
         }
     }
+}
 
-    /// The instruction for a unary operation.
-    pub(crate) fn unary(op: Unary) -> Op {
-        match op {
-            Unary::Neg => Op::Neg,
-            Unary::Not => Op::Not,
-            Unary::Abs => Op::Abs,
-        }
-    }
-
-    /// The instruction for a ternary operation.
-    pub(crate) fn ternary(op: Ternary) -> Op {
-        match op {
-            Ternary::Clamp => Op::Clamp,
-            Ternary::Band => Op::Band,
-            Ternary::Select => Op::Select,
-        }
-    }
+/// `regs[dst] = kind(regs[a], regs[b], regs[c])` (unary operations read `a`, binary `a` and `b`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Instr {
+    pub(crate) kind: Kind,
+    pub(crate) dst: u32,
+    pub(crate) a: u32,
+    pub(crate) b: u32,
+    pub(crate) c: u32,
 }
 
 /// A compiled expression. The common one-operation shapes are evaluated without a loop.
@@ -246,145 +182,64 @@ pub(crate) enum Program {
     LoadConst(Binary, u32, f64),
     /// `op(register)`, e.g. `!block_in_pusher`.
     UnaryLoad(Unary, u32),
-    /// A postfix program; `depth` is the stack it needs.
-    Code { code: Box<[Op]>, depth: usize },
+    /// Straight-line code; the value is the last instruction's result.
+    Code(Box<[Instr]>),
 }
 
 impl Program {
-    /// The stack this program needs.
-    pub(crate) fn depth(&self) -> usize {
-        match self {
-            Program::Code { depth, .. } => *depth,
-            _ => 0,
-        }
-    }
-
-    /// The value of the program on `regs`. `stack` must hold at least [`Program::depth`] values.
+    /// The value of the program. `regs` is the register file; the program writes only its temporaries.
     #[inline(always)]
-    pub(crate) fn eval(&self, regs: &[f64], stack: &mut [f64]) -> f64 {
+    pub(crate) fn eval(&self, regs: &mut [f64]) -> f64 {
         match self {
             Program::Const(value) => *value,
             Program::Load(reg) => regs[*reg as usize],
             Program::LoadConst(op, reg, value) => apply_binary(*op, regs[*reg as usize], *value),
             Program::UnaryLoad(op, reg) => apply_unary(*op, regs[*reg as usize]),
-            Program::Code { code, .. } => run(code, regs, stack),
+            Program::Code(code) => run(code, regs),
+        }
+    }
+
+    /// Rewrites the placeholder operands of constants and temporaries (see [`super::check::Emitter`]).
+    pub(crate) fn resolve(&mut self, resolve: impl Fn(u32) -> u32) {
+        if let Program::Code(code) = self {
+            for instr in code.iter_mut() {
+                instr.dst = resolve(instr.dst);
+                instr.a = resolve(instr.a);
+                instr.b = resolve(instr.b);
+                instr.c = resolve(instr.c);
+            }
         }
     }
 }
 
 #[inline(never)]
-fn run(code: &[Op], regs: &[f64], stack: &mut [f64]) -> f64 {
-    let mut sp = 0usize;
-    for op in code {
-        match *op {
-            Op::Const(value) => {
-                stack[sp] = value;
-                sp += 1;
-            }
-            Op::Load(reg) => {
-                stack[sp] = regs[reg as usize];
-                sp += 1;
-            }
-            Op::Neg => stack[sp - 1] = apply_unary(Unary::Neg, stack[sp - 1]),
-            Op::Not => stack[sp - 1] = apply_unary(Unary::Not, stack[sp - 1]),
-            Op::Abs => stack[sp - 1] = apply_unary(Unary::Abs, stack[sp - 1]),
-            Op::Add => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Add, stack[sp - 1], stack[sp]);
-            }
-            Op::Sub => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Sub, stack[sp - 1], stack[sp]);
-            }
-            Op::Mul => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Mul, stack[sp - 1], stack[sp]);
-            }
-            Op::Div => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Div, stack[sp - 1], stack[sp]);
-            }
-            Op::Min => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Min, stack[sp - 1], stack[sp]);
-            }
-            Op::Max => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Max, stack[sp - 1], stack[sp]);
-            }
-            Op::Lt => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Lt, stack[sp - 1], stack[sp]);
-            }
-            Op::Le => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Le, stack[sp - 1], stack[sp]);
-            }
-            Op::Gt => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Gt, stack[sp - 1], stack[sp]);
-            }
-            Op::Ge => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Ge, stack[sp - 1], stack[sp]);
-            }
-            Op::Eq => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Eq, stack[sp - 1], stack[sp]);
-            }
-            Op::Ne => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Ne, stack[sp - 1], stack[sp]);
-            }
-            Op::And => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::And, stack[sp - 1], stack[sp]);
-            }
-            Op::Or => {
-                sp -= 1;
-                stack[sp - 1] = apply_binary(Binary::Or, stack[sp - 1], stack[sp]);
-            }
-            Op::AddK(value) => stack[sp - 1] = apply_binary(Binary::Add, stack[sp - 1], value),
-            Op::SubK(value) => stack[sp - 1] = apply_binary(Binary::Sub, stack[sp - 1], value),
-            Op::MulK(value) => stack[sp - 1] = apply_binary(Binary::Mul, stack[sp - 1], value),
-            Op::DivK(value) => stack[sp - 1] = apply_binary(Binary::Div, stack[sp - 1], value),
-            Op::MinK(value) => stack[sp - 1] = apply_binary(Binary::Min, stack[sp - 1], value),
-            Op::MaxK(value) => stack[sp - 1] = apply_binary(Binary::Max, stack[sp - 1], value),
-            Op::LtK(value) => stack[sp - 1] = apply_binary(Binary::Lt, stack[sp - 1], value),
-            Op::LeK(value) => stack[sp - 1] = apply_binary(Binary::Le, stack[sp - 1], value),
-            Op::GtK(value) => stack[sp - 1] = apply_binary(Binary::Gt, stack[sp - 1], value),
-            Op::GeK(value) => stack[sp - 1] = apply_binary(Binary::Ge, stack[sp - 1], value),
-            Op::EqK(value) => stack[sp - 1] = apply_binary(Binary::Eq, stack[sp - 1], value),
-            Op::NeK(value) => stack[sp - 1] = apply_binary(Binary::Ne, stack[sp - 1], value),
-            Op::AndK(value) => stack[sp - 1] = apply_binary(Binary::And, stack[sp - 1], value),
-            Op::OrK(value) => stack[sp - 1] = apply_binary(Binary::Or, stack[sp - 1], value),
-            Op::AddR(reg) => stack[sp - 1] = apply_binary(Binary::Add, stack[sp - 1], regs[reg as usize]),
-            Op::SubR(reg) => stack[sp - 1] = apply_binary(Binary::Sub, stack[sp - 1], regs[reg as usize]),
-            Op::MulR(reg) => stack[sp - 1] = apply_binary(Binary::Mul, stack[sp - 1], regs[reg as usize]),
-            Op::DivR(reg) => stack[sp - 1] = apply_binary(Binary::Div, stack[sp - 1], regs[reg as usize]),
-            Op::MinR(reg) => stack[sp - 1] = apply_binary(Binary::Min, stack[sp - 1], regs[reg as usize]),
-            Op::MaxR(reg) => stack[sp - 1] = apply_binary(Binary::Max, stack[sp - 1], regs[reg as usize]),
-            Op::LtR(reg) => stack[sp - 1] = apply_binary(Binary::Lt, stack[sp - 1], regs[reg as usize]),
-            Op::LeR(reg) => stack[sp - 1] = apply_binary(Binary::Le, stack[sp - 1], regs[reg as usize]),
-            Op::GtR(reg) => stack[sp - 1] = apply_binary(Binary::Gt, stack[sp - 1], regs[reg as usize]),
-            Op::GeR(reg) => stack[sp - 1] = apply_binary(Binary::Ge, stack[sp - 1], regs[reg as usize]),
-            Op::EqR(reg) => stack[sp - 1] = apply_binary(Binary::Eq, stack[sp - 1], regs[reg as usize]),
-            Op::NeR(reg) => stack[sp - 1] = apply_binary(Binary::Ne, stack[sp - 1], regs[reg as usize]),
-            Op::AndR(reg) => stack[sp - 1] = apply_binary(Binary::And, stack[sp - 1], regs[reg as usize]),
-            Op::OrR(reg) => stack[sp - 1] = apply_binary(Binary::Or, stack[sp - 1], regs[reg as usize]),
-            Op::Clamp => {
-                sp -= 2;
-                stack[sp - 1] = apply_ternary(Ternary::Clamp, stack[sp - 1], stack[sp], stack[sp + 1]);
-            }
-            Op::Band => {
-                sp -= 2;
-                stack[sp - 1] = apply_ternary(Ternary::Band, stack[sp - 1], stack[sp], stack[sp + 1]);
-            }
-            Op::Select => {
-                sp -= 2;
-                stack[sp - 1] = apply_ternary(Ternary::Select, stack[sp - 1], stack[sp], stack[sp + 1]);
-            }
-        }
+fn run(code: &[Instr], regs: &mut [f64]) -> f64 {
+    let mut value = 0.0;
+    for instr in code {
+        let a = regs[instr.a as usize];
+        value = match instr.kind {
+            Kind::Add => apply_binary(Binary::Add, a, regs[instr.b as usize]),
+            Kind::Sub => apply_binary(Binary::Sub, a, regs[instr.b as usize]),
+            Kind::Mul => apply_binary(Binary::Mul, a, regs[instr.b as usize]),
+            Kind::Div => apply_binary(Binary::Div, a, regs[instr.b as usize]),
+            Kind::Min => apply_binary(Binary::Min, a, regs[instr.b as usize]),
+            Kind::Max => apply_binary(Binary::Max, a, regs[instr.b as usize]),
+            Kind::Lt => apply_binary(Binary::Lt, a, regs[instr.b as usize]),
+            Kind::Le => apply_binary(Binary::Le, a, regs[instr.b as usize]),
+            Kind::Gt => apply_binary(Binary::Gt, a, regs[instr.b as usize]),
+            Kind::Ge => apply_binary(Binary::Ge, a, regs[instr.b as usize]),
+            Kind::Eq => apply_binary(Binary::Eq, a, regs[instr.b as usize]),
+            Kind::Ne => apply_binary(Binary::Ne, a, regs[instr.b as usize]),
+            Kind::And => apply_binary(Binary::And, a, regs[instr.b as usize]),
+            Kind::Or => apply_binary(Binary::Or, a, regs[instr.b as usize]),
+            Kind::Neg => apply_unary(Unary::Neg, a),
+            Kind::Not => apply_unary(Unary::Not, a),
+            Kind::Abs => apply_unary(Unary::Abs, a),
+            Kind::Clamp => apply_ternary(Ternary::Clamp, a, regs[instr.b as usize], regs[instr.c as usize]),
+            Kind::Band => apply_ternary(Ternary::Band, a, regs[instr.b as usize], regs[instr.c as usize]),
+            Kind::Select => apply_ternary(Ternary::Select, a, regs[instr.b as usize], regs[instr.c as usize]),
+        };
+        regs[instr.dst as usize] = value;
     }
-    stack[0]
+    value
 }
