@@ -526,3 +526,141 @@ fn top_down_and_camera_pictures_show_the_scene() {
     assert_eq!(&png[1..4], b"PNG");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_vector_of_envs_steps_like_single_envs() {
+    let task = load("collect");
+    let mut batch = robobo_sim::VecEnv::new(&task, 3).unwrap();
+    let mut singles: Vec<Env> = (0..3).map(|_| Env::new(&task).unwrap()).collect();
+    let seeds = [5, 6, 7];
+    batch.reset(&seeds).unwrap();
+    for (env, &seed) in singles.iter_mut().zip(&seeds) {
+        env.reset(seed);
+    }
+    for step in 0..50 {
+        let actions = [step % 7, (step * 3) % 7, (step * 5 + 1) % 7];
+        let results = batch.step(&actions).unwrap().to_vec();
+        for (i, env) in singles.iter_mut().enumerate() {
+            assert_eq!(env.step(actions[i]).unwrap(), results[i]);
+            assert_eq!(env.observation(), &batch.observations()[i * 13..(i + 1) * 13]);
+            assert_eq!(env.signals(), batch.envs()[i].signals());
+        }
+    }
+    let err = batch.step(&[0, 0]).unwrap_err();
+    assert_eq!(err.to_string(), "2 values given for 3 environments");
+}
+
+#[test]
+fn observation_is_the_normalised_signals() {
+    // avoid: Ir(Log1p(0.15)), Wheels(Linear(0.01)).
+    let mut env = Env::new(&load("avoid")).unwrap();
+    env.reset(4);
+    for step in 0..60 {
+        env.step((step * 3) % 7).unwrap();
+        let obs = env.observation();
+        for i in 0..8 {
+            let expected = (env.signals()[i].ln_1p() * 0.15) as f32;
+            assert_eq!(obs[i], expected, "IR {i}");
+        }
+        assert_eq!(obs[8], (sig(&env, "wheel_left") * 0.01) as f32);
+        assert_eq!(obs[9], (sig(&env, "wheel_right") * 0.01) as f32);
+    }
+}
+
+#[test]
+fn ir_noise_is_seeded_multiplicative_and_saturates() {
+    // The robot faces a wall 5 cm ahead of FrontC after driving; with 5 % noise the readings scatter
+    // around the noise-free value, identically for the same seed.
+    let quiet = empty();
+    let noisy_src = |std: f64| {
+        let mut t = quiet.clone();
+        t.ir.noise = robobo_sim::IrNoise::Multiplicative { std };
+        t
+    };
+    let run = |task: &Task, seed: u64| {
+        let mut env = Env::new(task).unwrap();
+        env.reset(seed);
+        // 0.947 m to the wall contact; 7 full steps = 0.84 m leave FrontC at 1 - 0.8937 = 0.106 m.
+        for _ in 0..7 {
+            env.step(0).unwrap();
+        }
+        sig(&env, "ir_front_c")
+    };
+    let exact = run(&quiet, 1);
+    assert!(
+        (exact - 0.1288 * (1.0f64 - 0.84 - 0.0537).powf(-1.7887)).abs() / exact < 0.01,
+        "{exact}"
+    );
+    let noisy = noisy_src(0.05);
+    let samples: Vec<f64> = (0..200).map(|seed| run(&noisy, seed)).collect();
+    assert_eq!(run(&noisy, 3), samples[3], "same seed, same noise");
+    let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+    let sd = (samples.iter().map(|v| (v / exact - 1.0).powi(2)).sum::<f64>() / samples.len() as f64).sqrt();
+    // Mean within 3 standard errors (0.05 / sqrt(200) = 0.0035) of the exact value; spread about 5 %.
+    assert!((mean / exact - 1.0).abs() < 0.011, "mean {mean} vs {exact}");
+    assert!((sd - 0.05).abs() < 0.01, "relative spread {sd}");
+}
+
+#[test]
+fn a_fixed_layout_keeps_obstacles_and_food_across_seeds() {
+    let src = std::fs::read_to_string(tasks_dir().join("collect.ron")).unwrap();
+    let fixed = Task::from_ron_str(
+        &src.replace("layout: PerEpisode", "layout: Fixed(9)"),
+        "collect.ron",
+    )
+    .unwrap();
+    let mut env = Env::new(&fixed).unwrap();
+    let picture = |env: &Env| robobo_sim::render_top_down(env, 100);
+    env.reset(1);
+    let heading_1 = sig(&env, "heading");
+    let food_1 = picture(&env)
+        .pixels()
+        .filter(|p| p.0 == robobo_sim::Material::Food.rgb())
+        .count();
+    env.reset(2);
+    assert_ne!(
+        heading_1,
+        sig(&env, "heading"),
+        "the start heading still follows the episode seed"
+    );
+    let food_2 = picture(&env)
+        .pixels()
+        .filter(|p| p.0 == robobo_sim::Material::Food.rgb())
+        .count();
+    assert!(food_1 > 0 && food_1 == food_2);
+    // Same food, so the same distances to the nearest one from the same start point.
+    let mut again = Env::new(&fixed).unwrap();
+    again.reset(1);
+    assert_eq!(sig(&again, "food_distance"), {
+        env.reset(1);
+        sig(&env, "food_distance")
+    });
+}
+
+#[test]
+fn inconsistent_tasks_are_rejected_naming_the_field() {
+    let src = std::fs::read_to_string(tasks_dir().join("push_home.ron")).unwrap();
+    let start = src.find("    target: Some(").unwrap();
+    let end = start + src[start..].find('\n').unwrap() + 1;
+    let no_target = format!("{}    target: None,\n{}", &src[..start], &src[end..]);
+    let err = Task::from_ron_str(&no_target, "push_home.ron").unwrap_err();
+    assert!(
+        err.to_string()
+            .ends_with("field `target`: a PushHome task needs a `block` and a `target`"),
+        "{err}"
+    );
+    let bad_duration = src.replace("action_duration: 0.3", "action_duration: 0.33");
+    let err = Task::from_ron_str(&bad_duration, "push_home.ron").unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("field `physics.action_duration`: must be a whole number"),
+        "{err}"
+    );
+    let dup = src.replace("(name: \"right\"", "(name: \"left\"");
+    let err = Task::from_ron_str(&dup, "push_home.ron").unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("field `actions[2].name`: duplicate action name \"left\""),
+        "{err}"
+    );
+}
