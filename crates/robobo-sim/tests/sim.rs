@@ -558,9 +558,8 @@ fn observation_is_the_normalised_signals() {
     for step in 0..60 {
         env.step((step * 3) % 7).unwrap();
         let obs = env.observation();
-        for i in 0..8 {
-            let expected = (env.signals()[i].ln_1p() * 0.15) as f32;
-            assert_eq!(obs[i], expected, "IR {i}");
+        for (i, (&o, &ir)) in obs[..8].iter().zip(&env.signals()[..8]).enumerate() {
+            assert_eq!(o, (ir.ln_1p() * 0.15) as f32, "IR {i}");
         }
         assert_eq!(obs[8], (sig(&env, "wheel_left") * 0.01) as f32);
         assert_eq!(obs[9], (sig(&env, "wheel_right") * 0.01) as f32);
