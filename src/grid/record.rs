@@ -131,6 +131,10 @@ pub struct RunResult {
     pub final_metric: f64,
     /// Collisions per greedy evaluation episode (mean).
     pub eval_collisions: f64,
+    /// Collisions of each greedy evaluation episode (agent steps in contact with a wall or obstacle).
+    pub eval_collisions_per_episode: Vec<u32>,
+    /// The step at which each greedy evaluation episode delivered the block, if it did.
+    pub eval_steps_to_deliver: Vec<Option<u32>>,
     /// Training episodes.
     pub episodes: u32,
     /// Agent steps over all training episodes.

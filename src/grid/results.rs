@@ -72,7 +72,64 @@ pub fn write_report(out: &Path, results: &[RunResult]) -> Result<()> {
         })
         .collect();
     crate::report::write_report(out, &series, &ReportOptions::default())?;
+    // The task metrics besides the primary one (collisions for every task, time to deliver for push_home)
+    // follow the primary table in summary.md.
+    let path = out.join("summary.md");
+    let mut text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    text.push_str(&secondary_metrics_markdown(results));
+    crate::report::write_atomic(&path, text.as_bytes())?;
     Ok(())
+}
+
+/// The secondary task metrics of every cell, from the greedy evaluation episodes, as Markdown: collisions
+/// per episode (lower is better), and for tasks where a block can be delivered, the delivery rate and the
+/// median step of delivery over the episodes that delivered.
+pub fn secondary_metrics_markdown(results: &[RunResult]) -> String {
+    let mut tasks: Vec<&str> = results.iter().map(|r| r.task.as_str()).collect();
+    tasks.dedup();
+    tasks.sort();
+    tasks.dedup();
+    let mut md = String::from(
+        "\n## Secondary task metrics (greedy evaluation)\n\nCollisions: agent steps in contact with a wall or \
+         obstacle, per episode, mean over seeds (lower is better). Steps to deliver: median over the \
+         evaluation episodes that delivered (lower is better).\n",
+    );
+    for task in tasks {
+        let runs: Vec<&RunResult> = results.iter().filter(|r| r.task == task).collect();
+        let delivers = runs
+            .iter()
+            .any(|r| r.eval_steps_to_deliver.iter().any(Option::is_some))
+            || task.contains("push");
+        md.push_str(&format!(
+            "\n### {task}\n\n| reward | seeds | collisions / episode |"
+        ));
+        md.push_str(if delivers {
+            " delivered | steps to deliver |\n| --- | ---: | ---: | ---: | ---: |\n"
+        } else {
+            "\n| --- | ---: | ---: |\n"
+        });
+        let mut rewards: Vec<&str> = runs.iter().map(|r| r.reward.as_str()).collect();
+        rewards.sort();
+        rewards.dedup();
+        for reward in rewards {
+            let cell: Vec<&&RunResult> = runs.iter().filter(|r| r.reward == reward).collect();
+            let collisions = cell.iter().map(|r| r.eval_collisions).sum::<f64>() / cell.len() as f64;
+            md.push_str(&format!("| {reward} | {} | {collisions:.2} |", cell.len()));
+            if delivers {
+                let episodes: Vec<Option<u32>> = cell
+                    .iter()
+                    .flat_map(|r| r.eval_steps_to_deliver.iter().copied())
+                    .collect();
+                let mut steps: Vec<f64> = episodes.iter().flatten().map(|&s| f64::from(s)).collect();
+                steps.sort_by(f64::total_cmp);
+                let median =
+                    crate::report::median(&steps).map_or_else(|| "-".to_string(), |m| format!("{m:.0}"));
+                md.push_str(&format!(" {}/{} | {median} |", steps.len(), episodes.len()));
+            }
+            md.push('\n');
+        }
+    }
+    md
 }
 
 /// Joins grid slices: copies every finished run (and every GIF) of `slices` into `out`, then writes the
@@ -160,13 +217,13 @@ pub fn evaluate_run_dir(dir: &Path, episodes: u32) -> Result<EvalReport> {
     let seeds: Vec<u64> = (0..u64::from(episodes))
         .map(|i| EVAL_SEED_BASE + 500_000 + i)
         .collect();
-    let (per_episode, collisions) = evaluate(&mut trained.dqn, &mut trained.env, &seeds, &trained.config.id)?;
+    let evaluation = evaluate(&mut trained.dqn, &mut trained.env, &seeds, &trained.config.id)?;
     let (metric, _) = trained.task.kind.primary_metric();
     Ok(EvalReport {
         id: trained.config.id,
         metric: metric.to_string(),
         seeds,
-        per_episode,
-        collisions,
+        collisions: evaluation.mean_collisions(),
+        per_episode: evaluation.metric,
     })
 }

@@ -295,7 +295,7 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
     write_atomic(&dir.join("episodes.csv"), &csv)?;
     dqn.save(dir.join("checkpoint")).map_err(agent_error(&id))?;
 
-    let (eval_metric, eval_collisions) = evaluate(&mut dqn, &mut env, &setup.eval_seeds(), &id)?;
+    let evaluation = evaluate(&mut dqn, &mut env, &setup.eval_seeds(), &id)?;
     if let Some(gif) = gif {
         super::gif::record_greedy(&mut dqn, &mut env, EVAL_SEED_BASE, gif)?;
     }
@@ -308,9 +308,11 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
         metric: metric.to_string(),
         metric_unit: unit.to_string(),
         training_metric: rows.iter().map(|r| r.task_metric).collect(),
-        final_metric: mean(&eval_metric),
-        eval_metric,
-        eval_collisions,
+        final_metric: mean(&evaluation.metric),
+        eval_collisions: evaluation.mean_collisions(),
+        eval_metric: evaluation.metric,
+        eval_collisions_per_episode: evaluation.collisions,
+        eval_steps_to_deliver: evaluation.steps_to_deliver,
         episodes: setup.episodes,
         total_steps,
         wall_s: started.elapsed().as_secs_f64(),
@@ -320,17 +322,35 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
     Ok(result)
 }
 
-/// Greedy episodes on `seeds`: the primary metric of each, and the mean collisions per episode.
-pub fn evaluate(dqn: &mut Dqn, env: &mut ShapedTask, seeds: &[u64], id: &str) -> Result<(Vec<f64>, f64)> {
-    let mut metric = Vec::with_capacity(seeds.len());
-    let mut collisions = 0.0;
+/// The task metrics of each greedy evaluation episode.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Evaluation {
+    /// The primary metric of each episode.
+    pub metric: Vec<f64>,
+    /// The collisions of each episode.
+    pub collisions: Vec<u32>,
+    /// The delivery step of each episode, if it delivered.
+    pub steps_to_deliver: Vec<Option<u32>>,
+}
+
+impl Evaluation {
+    /// Mean collisions per episode.
+    pub fn mean_collisions(&self) -> f64 {
+        mean(&self.collisions.iter().map(|&c| f64::from(c)).collect::<Vec<_>>())
+    }
+}
+
+/// Greedy episodes of `dqn` in `env`, one per seed; `id` names the run in errors.
+pub fn evaluate(dqn: &mut Dqn, env: &mut ShapedTask, seeds: &[u64], id: &str) -> Result<Evaluation> {
+    let mut evaluation = Evaluation::default();
     for &seed in seeds {
         dqn.evaluate(env, &[seed]).map_err(agent_error(id))?;
         let m = env.metrics();
-        metric.push(m.primary);
-        collisions += f64::from(m.collisions);
+        evaluation.metric.push(m.primary);
+        evaluation.collisions.push(m.collisions);
+        evaluation.steps_to_deliver.push(m.steps_to_deliver);
     }
-    Ok((metric, collisions / seeds.len().max(1) as f64))
+    Ok(evaluation)
 }
 
 fn mean(values: &[f64]) -> f64 {
