@@ -691,16 +691,23 @@ fn warnings(
             ));
         }
     }
-    // Reachability from the initial phase.
+    // Reachability from the initial phase, along rules that can fire.
     let mut reached = vec![false; phases.len()];
     let mut frontier = vec![initial];
     reached[initial] = true;
     while let Some(p) = frontier.pop() {
         for &r in &phases[p].rules {
+            if guards[r] == Expr::Const(0.0) {
+                continue;
+            }
             let to = rules[r].to;
+            let always = matches!(guards[r], Expr::Const(_)) && rules[r].dwell == 1;
             if !reached[to] {
                 reached[to] = true;
                 frontier.push(to);
+            }
+            if always {
+                break; // the rules after it are shadowed
             }
         }
     }

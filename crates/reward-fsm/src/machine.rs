@@ -146,18 +146,19 @@ impl Machine {
         } else {
             format!(" \"{}\"", self.name())
         };
+        let count = |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
         format!(
-            "{}: machine{name} ok: {} signals, {} phases (initial \"{}\"), {} terms, {} transitions, {} fallbacks, {} terminals, shaping {}, {} warnings",
+            "{}: machine{name} ok: {}, {} (initial \"{}\"), {}, {}, {}, {}, shaping {}, {}",
             d.origin,
-            d.signals.len(),
-            d.phases.len(),
+            count(d.signals.len(), "signal"),
+            count(d.phases.len(), "phase"),
             d.phases[d.initial].name,
-            d.term_names.len(),
-            transitions,
-            fallbacks,
-            d.terminals.len(),
+            count(d.term_names.len(), "term"),
+            count(transitions, "transition"),
+            count(fallbacks, "fallback"),
+            count(d.terminals.len(), "terminal"),
             if d.shaping { "on" } else { "off" },
-            d.warnings.len()
+            count(d.warnings.len(), "warning"),
         )
     }
 
@@ -180,7 +181,7 @@ impl Machine {
                 .collect();
             let mut label = phase.name.clone();
             for term in &phase.terms {
-                let _ = write!(label, "\n{} x{}", term.name, term.weight);
+                let _ = write!(label, "\n{} {:+}", term.name, term.weight);
             }
             if phase.on_enter != 0.0 {
                 let _ = write!(label, "\non enter {:+}", phase.on_enter);

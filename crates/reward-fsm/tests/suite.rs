@@ -2,6 +2,8 @@
 
 #[path = "suite/common.rs"]
 mod common;
+#[path = "suite/machine.rs"]
+mod machine;
 #[path = "suite/malformed.rs"]
 mod malformed;
 #[path = "suite/props.rs"]

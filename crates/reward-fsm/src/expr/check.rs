@@ -405,6 +405,14 @@ fn fold_unary(op: Unary, x: Expr) -> Expr {
 fn fold_binary(op: Binary, a: Expr, b: Expr) -> Expr {
     match (a, b) {
         (Expr::Const(a), Expr::Const(b)) => Expr::Const(apply_binary(op, a, b)),
+        // Logic with one constant side (both sides are pure, so dropping one is exact).
+        (Expr::Const(c), e) | (e, Expr::Const(c)) if op == Binary::And || op == Binary::Or => {
+            match (op, c != 0.0) {
+                (Binary::And, false) => Expr::Const(0.0),
+                (Binary::Or, true) => Expr::Const(1.0),
+                _ => e,
+            }
+        }
         (a, b) => Expr::Binary(op, Box::new(a), Box::new(b)),
     }
 }

@@ -283,3 +283,41 @@ proptest! {
             "shaped - plain = {difference}, telescoped = {telescoped}");
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 500, ..ProptestConfig::default() })]
+
+    /// Arbitrary text never panics the loader.
+    #[test]
+    fn arbitrary_text_never_panics(text in "\\PC{0,300}") {
+        let _ = Machine::from_ron_str(&text, "fuzz.ron");
+    }
+
+    /// Nor does a valid machine with a few characters deleted, replaced or inserted.
+    #[test]
+    fn mutated_machines_never_panic(
+        edits in prop::collection::vec((any::<prop::sample::Index>(), 0u8..3, prop::char::range(' ', '~')), 1..4),
+    ) {
+        let mut text: Vec<char> = crate::common::SEED002.chars().collect();
+        for (at, how, c) in edits {
+            let i = at.index(text.len());
+            match how {
+                0 => { text.remove(i); }
+                1 => text[i] = c,
+                _ => text.insert(i, c),
+            }
+        }
+        let text: String = text.into_iter().collect();
+        if let Ok(machine) = Machine::from_ron_str(&text, "mutated.ron") {
+            let _ = machine.to_dot();
+            let names: Vec<&str> = machine.signal_names().collect();
+            let mut bound = machine.bind(&names, 0.5).unwrap();
+            for step in 0..20 {
+                let values: Vec<f64> = (0..names.len()).map(|i| ((step + i) % 5) as f64 * 10.0).collect();
+                if bound.step(&values).is_err() {
+                    break;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! Loading, warnings, the serde round trip, DOT, stateful helpers and the summary.
+
+use reward_fsm::{BoundMachine, Machine, WarningKind};
+
+use crate::common::{ENV_SIGNALS, SEED002, seed002};
+
+fn load(src: &str) -> Machine {
+    Machine::from_ron_str(src, "inline.ron").unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn prev_delta_and_ema_by_hand() {
+    let machine = load(
+        r#"Machine(
+            signals: { "d": Number },
+            initial: "only",
+            phases: [Phase(name: "only", terms: [
+                Term(name: "prev", expr: "prev(d)"),
+                Term(name: "delta", expr: "delta(d)"),
+                Term(name: "ema", expr: "ema(delta(d), 0.5)"),
+                Term(name: "time", expr: "steps_in_phase * 100 + episode_step"),
+            ])],
+        )"#,
+    );
+    let mut bound = machine.bind(&["d"], 1.0).unwrap();
+    let mut terms = |bound: &mut BoundMachine, d: f64| bound.step(&[d]).unwrap().terms.to_vec();
+    // Plain reset: prev(d) = d, delta = 0, ema starts at its first value.
+    assert_eq!(terms(&mut bound, 4.0), vec![4.0, 0.0, 0.0, 101.0]);
+    // delta 6 - 4 = 2; ema 0 + 0.5 * (2 - 0) = 1
+    assert_eq!(terms(&mut bound, 6.0), vec![4.0, 2.0, 1.0, 202.0]);
+    // delta 5 - 6 = -1; ema 1 + 0.5 * (-1 - 1) = 0
+    assert_eq!(terms(&mut bound, 5.0), vec![6.0, -1.0, 0.0, 303.0]);
+    // reset_with: the first step compares with the reset signals.
+    bound.reset_with(&[10.0]).unwrap();
+    // delta 12 - 10 = 2; ema starts at the reset's delta (0): 0 + 0.5 * 2 = 1
+    assert_eq!(terms(&mut bound, 12.0), vec![10.0, 2.0, 1.0, 101.0]);
+}
+
+#[test]
+fn warnings_for_unreachable_phases_and_shadowed_rules() {
+    let machine = load(
+        r#"Machine(
+    signals: { "x": Number },
+    initial: "a",
+    phases: [
+        Phase(name: "a", transitions: [
+            Transition(name: "always", to: "b", when: "true || x > 1"),
+            Transition(name: "hidden", to: "c", when: "x > 2"),
+            Transition(name: "never", to: "c", when: "x > 2 && false"),
+        ]),
+        Phase(name: "b"),
+        Phase(name: "c"),
+        Phase(name: "island"),
+    ],
+)"#,
+    );
+    let warnings: Vec<String> = machine.warnings().iter().map(ToString::to_string).collect();
+    assert_eq!(
+        warnings,
+        vec![
+            "inline.ron:7:30: phase \"a\", transition \"hidden\": warning: never fires: rule \"always\" before it always holds",
+            "inline.ron:8:30: phase \"a\", transition \"never\": warning: never fires: rule \"always\" before it always holds",
+            "inline.ron:8:30: phase \"a\", transition \"never\": warning: never fires: its guard is always false",
+            "inline.ron:11:21: phase \"c\": warning: unreachable: no rule leads here from the initial phase \"a\"",
+            "inline.ron:12:21: phase \"island\": warning: unreachable: no rule leads here from the initial phase \"a\"",
+        ]
+    );
+    assert_eq!(machine.warnings()[0].kind(), WarningKind::ShadowedRule);
+    assert_eq!(machine.warnings()[3].kind(), WarningKind::UnreachablePhase);
+    assert_eq!(seed002().warnings(), &[]);
+}
+
+#[test]
+fn serde_round_trip_gives_an_identical_machine() {
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/rewards");
+    let mut sources = vec![SEED002.to_string()];
+    if let Ok(entries) = std::fs::read_dir(&shipped) {
+        let mut paths: Vec<_> = entries.map(|e| e.unwrap().path()).collect();
+        paths.sort();
+        sources.extend(paths.iter().map(|p| std::fs::read_to_string(p).unwrap()));
+    }
+    for src in &sources {
+        let machine = load(src);
+        let text = machine.to_ron().unwrap();
+        let again = Machine::from_ron_str(&text, "again.ron").unwrap();
+        assert!(again == machine, "{text}");
+        assert_eq!(again.to_ron().unwrap(), text);
+        // Through serde's Deserialize too.
+        let via_serde: Machine = ron::from_str(&text).unwrap();
+        assert!(via_serde == machine);
+        // The round trip keeps behaviour: same rewards on the same signals.
+        let names: Vec<&str> = machine.signal_names().collect();
+        let mut a = machine.bind(&names, 0.9).unwrap();
+        let mut b = via_serde.bind(&names, 0.9).unwrap();
+        for step in 0..30 {
+            let values: Vec<f64> = (0..names.len())
+                .map(|i| ((step * 7 + i * 3) % 11) as f64)
+                .collect();
+            let (ra, rb) = (
+                a.step(&values).map(|o| o.reward),
+                b.step(&values).map(|o| o.reward),
+            );
+            assert_eq!(ra, rb);
+            if ra.is_err() {
+                break;
+            }
+        }
+    }
+}
+
+#[test]
+fn seed002_as_dot() {
+    insta::assert_snapshot!("seed002_dot", seed002().to_dot());
+}
+
+#[test]
+fn summary_line() {
+    assert_eq!(
+        seed002().summary(),
+        "seed002.ron: machine \"seed002_four_phases\" ok: 12 signals, 4 phases (initial \"centre\"), 8 terms, \
+         3 transitions, 2 fallbacks, 2 terminals, shaping on, 0 warnings"
+    );
+    let one = load(r#"Machine(signals: {}, initial: "a", phases: [Phase(name: "a")])"#);
+    assert_eq!(
+        one.summary(),
+        "inline.ron: machine ok: 0 signals, 1 phase (initial \"a\"), 0 terms, 0 transitions, 0 fallbacks, \
+         0 terminals, shaping off, 0 warnings"
+    );
+}
+
+#[test]
+fn bound_machines_are_clone_and_send_and_clones_are_independent() {
+    fn assert_send<T: Send + Clone>() {}
+    assert_send::<BoundMachine>();
+    assert_send::<Machine>();
+    let mut a = seed002().bind(&ENV_SIGNALS, 0.9).unwrap();
+    let mut values = vec![0.0; ENV_SIGNALS.len()];
+    values[4] = 40.0; // red_center
+    a.step(&values).unwrap();
+    let mut b = a.clone();
+    // Both take the dwell-2 transition on their next step; a clone carries the dwell count.
+    let ta = a.step(&values).unwrap().transition.map(|t| t.name.to_string());
+    let tb = std::thread::spawn(move || b.step(&values).unwrap().transition.map(|t| t.name.to_string()))
+        .join()
+        .unwrap();
+    assert_eq!((ta.as_deref(), tb.as_deref()), (Some("centred"), Some("centred")));
+}
+
+#[test]
+fn names_and_shared_components() {
+    let machine = seed002();
+    assert_eq!(
+        machine.phase_names().collect::<Vec<_>>(),
+        ["centre", "approach", "carry", "deliver"]
+    );
+    assert_eq!(
+        machine.term_names(),
+        [
+            "centring",
+            "oscillation",
+            "collision",
+            "forward",
+            "closer",
+            "holding",
+            "curving",
+            "goal_visible"
+        ]
+    );
+    assert_eq!(
+        machine.rule_names().collect::<Vec<_>>(),
+        ["centred", "grabbed", "goal_seen", "object_lost", "goal_lost"]
+    );
+    assert_eq!(
+        machine.terminal_names().collect::<Vec<_>>(),
+        ["delivered", "time_limit"]
+    );
+    assert_eq!(
+        (
+            machine.num_phases(),
+            machine.initial_phase(),
+            machine.has_shaping()
+        ),
+        (4, 0, true)
+    );
+}
