@@ -23,7 +23,7 @@ fn prev_delta_and_ema_by_hand() {
         )"#,
     );
     let mut bound = machine.bind(&["d"], 1.0).unwrap();
-    let mut terms = |bound: &mut BoundMachine, d: f64| bound.step(&[d]).unwrap().terms.to_vec();
+    let terms = |bound: &mut BoundMachine, d: f64| bound.step(&[d]).unwrap().terms.to_vec();
     // Plain reset: prev(d) = d, delta = 0, ema starts at its first value.
     assert_eq!(terms(&mut bound, 4.0), vec![4.0, 0.0, 0.0, 101.0]);
     // delta 6 - 4 = 2; ema 0 + 0.5 * (2 - 0) = 1
