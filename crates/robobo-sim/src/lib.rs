@@ -9,8 +9,23 @@
 //! named table of ground-truth signals ([`SIGNAL_NAMES`], the same for every task) for reward
 //! functions, and [`Env::episode_metrics`] gives the task metric, which never depends on a reward.
 //!
-//! An action holds its wheel commands for the task's action duration (default 0.3 s, six rapier steps
-//! of 0.05 s). Same seed and actions give a bit-identical trajectory.
+//! - **Drive.** An action holds its wheel commands (-100..100, 100 = 0.40 m/s at the rim) for the
+//!   task's action duration: by default 0.3 s, six rapier steps of 0.05 s, 12 cm at full speed. The
+//!   motors are ideal (the commanded unicycle velocity is imposed each physics step, the contact solver
+//!   then stops the robot at walls and shares its momentum with a pushed block).
+//! - **IR.** Each sensor casts a fan of rays (task `ir`): reading = sum over rays hitting within range of
+//!   `0.1288 * d^-1.7887`, d in metres clamped at 1 cm; larger is closer. One ray: 140.9 at 2 cm,
+//!   27.36 at 5 cm, 7.918 at 10 cm. Optional seeded multiplicative noise.
+//! - **Camera.** A pinhole camera ray-cast per column against walls, obstacles and blocks with their
+//!   heights and per row against the floor and its target area ([`CameraImage`]); features are the
+//!   green and red fraction per vertical third and red/green in the bottom third ([`CameraFeatures`]).
+//! - **Collisions.** The robot touches a wall or obstacle when its body or pusher is within 2 mm of it;
+//!   a collision never ends an episode (it is counted: `collided`, `collisions`).
+//! - **Determinism.** Every random draw comes from ChaCha8 streams seeded by the episode seed (layout,
+//!   start heading, IR noise); rapier runs single-threaded with `enhanced-determinism`. Same seed and
+//!   actions give a bit-identical trajectory; the tests pin a digest of one per task.
+//! - **Pictures.** [`render_top_down`], [`render_camera`], [`render_frame`] (top-down with the camera
+//!   inset), [`save_png`] and [`GifRecorder`].
 //!
 //! ```
 //! use robobo_sim::{Env, Task, SIGNAL_NAMES};
