@@ -6,6 +6,7 @@
 pub mod bench;
 mod error;
 pub mod grid;
+pub mod machine_cli;
 pub mod progress;
 pub mod render;
 pub mod report;

@@ -40,6 +40,18 @@ enum Command {
         #[arg(required = true)]
         slices: Vec<PathBuf>,
     },
+    /// Validate a reward machine file: a one-line summary (and any warnings), or the error with its
+    /// file:line:column and a non-zero exit.
+    Check {
+        /// The machine file, e.g. `scenarios/rewards/state_machine.ron`.
+        file: PathBuf,
+    },
+    /// Print a reward machine as Graphviz DOT (fallbacks dashed, phases with terminal conditions
+    /// double-bordered): `robobo-lab dot FILE.ron | dot -Tpng > machine.png`.
+    Dot {
+        /// The machine file.
+        file: PathBuf,
+    },
     /// Measure a crate's hot paths; prints one `name value unit` line per figure (medians).
     Bench {
         /// Which crate to measure.
@@ -173,6 +185,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("merged {} runs into {}", results.len(), out.display());
             println!("report: {}", out.join("report.html").display());
         }
+        Command::Check { file } => {
+            let report = robobo_lab::machine_cli::check(&file)?;
+            for warning in &report.warnings {
+                eprintln!("{warning}");
+            }
+            println!("{}", report.summary);
+        }
+        Command::Dot { file } => print!("{}", robobo_lab::machine_cli::dot(&file)?),
         Command::Bench { target, runs } => {
             let figures = match target {
                 BenchTarget::Fsm => robobo_lab::bench::fsm::run(runs)?,
