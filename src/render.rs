@@ -99,3 +99,35 @@ pub fn render_episode(options: &RenderOptions) -> Result<RenderSummary> {
 fn is_gif(path: &Path) -> bool {
     path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(out: PathBuf) -> RenderOptions {
+        RenderOptions {
+            task: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/tasks/push_home.ron"),
+            policy: Policy::Random,
+            seed: 3,
+            out,
+            size: 120,
+            max_steps: 12,
+        }
+    }
+
+    #[test]
+    fn renders_an_episode_gif_and_a_last_frame_png() {
+        let dir = std::env::temp_dir().join(format!("robobo-lab-render-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let gif = render_episode(&options(dir.join("ep.gif"))).unwrap();
+        // The start and one frame per step; 12 random steps do not deliver the block at seed 3.
+        assert_eq!((gif.steps, gif.frames, gif.terminated), (12, 13, false));
+        assert_eq!(gif.primary, (0.0, "delivered", "0/1"));
+        assert_eq!(&std::fs::read(dir.join("ep.gif")).unwrap()[..6], b"GIF89a");
+        let png = render_episode(&options(dir.join("ep.png"))).unwrap();
+        assert_eq!((png.steps, png.frames), (12, 1));
+        let image = image::open(dir.join("ep.png")).unwrap();
+        assert_eq!((image.width(), image.height()), (120, 120));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
