@@ -11,7 +11,7 @@
 //! - **terminals**: `Terminated` (the task's end) or `Truncated` (a time limit), with a reward, in every
 //!   phase or in listed ones.
 //!
-//! The file format and the expression grammar are in `FORMAT.md` next to this crate's `Cargo.toml`.
+//! The file format and the expression grammar: [`file_format`] (the crate's `FORMAT.md`).
 //!
 //! # Semantics of one step
 //!
@@ -83,6 +83,9 @@ mod expr;
 mod locate;
 mod machine;
 mod spec;
+
+#[doc = include_str!("../FORMAT.md")]
+pub mod file_format {}
 
 pub use bound::{BoundMachine, Counterfactual, EpisodeStats, StepOutcome, Termination, TransitionTaken};
 pub use compile::RuleKind;

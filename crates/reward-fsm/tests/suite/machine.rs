@@ -183,3 +183,16 @@ fn names_and_shared_components() {
         (4, 0, true)
     );
 }
+
+#[test]
+fn the_format_reference_example_loads_without_warnings() {
+    let format = include_str!("../../FORMAT.md");
+    let start = format.find("```ron\n").unwrap() + "```ron\n".len();
+    let end = start + format[start..].find("```").unwrap();
+    let machine = Machine::from_ron_str(&format[start..end], "FORMAT.md").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(machine.warnings(), &[]);
+    assert_eq!(
+        machine.phase_names().collect::<Vec<_>>(),
+        ["centre", "approach", "carry", "deliver"]
+    );
+}

@@ -48,3 +48,35 @@ fn every_malformed_file_gives_its_exact_error() {
         failures.join("\n")
     );
 }
+
+#[test]
+fn errors_have_kinds_and_places() {
+    use reward_fsm::ErrorKind;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/malformed");
+    let cases = [
+        ("ron_syntax_missing_comma", ErrorKind::RonSyntax, 5, 5),
+        ("unknown_field_term", ErrorKind::UnknownField, 8, 37),
+        ("missing_field_expr", ErrorKind::MissingField, 11, 48),
+        ("duplicate_field", ErrorKind::DuplicateName, 11, 26),
+        ("unknown_phase_transition", ErrorKind::UnknownPhase, 9, 54),
+        ("duplicate_phase", ErrorKind::DuplicateName, 11, 21),
+        ("no_initial_phase", ErrorKind::NoInitialPhase, 2, 1),
+        ("unknown_signal_term", ErrorKind::UnknownSignal, 11, 62),
+        ("type_number_as_guard", ErrorKind::TypeMismatch, 9, 66),
+        ("syntax_raw_string", ErrorKind::ExpressionSyntax, 13, 83),
+        ("non_finite_weight", ErrorKind::NonFiniteConstant, 8, 32),
+        ("division_by_zero", ErrorKind::DivisionByZero, 11, 62),
+        ("unknown_function", ErrorKind::UnknownFunction, 11, 57),
+        ("dwell_zero", ErrorKind::InvalidValue, 9, 44),
+    ];
+    for (name, kind, line, column) in cases {
+        let src = fs::read_to_string(dir.join(format!("{name}.ron"))).unwrap();
+        let error = Machine::from_ron_str(&src, name).unwrap_err();
+        assert_eq!(
+            (error.kind(), error.line(), error.column()),
+            (kind, Some(line), Some(column)),
+            "{name}: {error}"
+        );
+        assert_eq!(error.origin(), name);
+    }
+}
