@@ -138,7 +138,8 @@ pub(crate) fn ir_readings(
     }
 }
 
-/// One camera frame: the material and horizontal distance each pixel sees, row-major from the top left.
+/// One camera frame: the material and horizontal distance each pixel sees (stored column by column,
+/// each column top to bottom: the renderer fills a column at a time).
 #[derive(Debug, Clone)]
 pub struct CameraImage {
     width: usize,
@@ -217,7 +218,7 @@ impl CameraImage {
         if column >= self.width || row >= self.height {
             return Material::Sky;
         }
-        Material::from_u8(self.materials[row * self.width + column])
+        Material::from_u8(self.materials[column * self.height + row])
     }
 
     /// The pixel's colour, shaded by distance.
@@ -226,7 +227,7 @@ impl CameraImage {
         if m == Material::Sky {
             return m.rgb();
         }
-        let d = self.depth[row * self.width + column];
+        let d = self.depth[column * self.height + row];
         let shade = 1.0 / (1.0 + 0.35 * d);
         m.rgb().map(|c| (f32::from(c) * (0.35 + 0.65 * shade)) as u8)
     }
@@ -276,10 +277,15 @@ impl CameraImage {
             }
             let third = c * 3 / w;
             third_columns[third] += 1;
-            for r in 0..h {
-                let tan = self.row_tan[r];
+            let column_materials = &mut self.materials[c * h..(c + 1) * h];
+            let column_depth = &mut self.depth[c * h..(c + 1) * h];
+            let rays = self.row_tan.iter().zip(&self.row_floor);
+            for (r, ((&tan, &floor), (material, depth))) in rays
+                .zip(column_materials.iter_mut().zip(column_depth.iter_mut()))
+                .enumerate()
+            {
                 // Where this row's ray meets the floor (infinite for rays at or above the horizon).
-                let t_floor = mount_height * self.row_floor[r];
+                let t_floor = mount_height * floor;
                 let mut seen = None;
                 for &(t0, t1, height, m) in &self.hits {
                     if t_floor < t0 {
@@ -308,9 +314,8 @@ impl CameraImage {
                         (Material::Sky, f32::INFINITY)
                     }
                 });
-                let i = r * w + c;
-                self.materials[i] = m as u8;
-                self.depth[i] = d;
+                *material = m as u8;
+                *depth = d;
                 if m.is_green() {
                     green[third] += 1;
                     green_bottom += u32::from(r >= bottom_start);
@@ -348,11 +353,10 @@ impl CameraImage {
         let bottom_start = (2 * h).div_ceil(3);
         let mut green_bottom = 0usize;
         let mut red_bottom = false;
-        for r in 0..h {
-            let row = &self.materials[r * w..(r + 1) * w];
-            for (c, &m) in row.iter().enumerate() {
+        for c in 0..w {
+            let third = c * 3 / w;
+            for (r, &m) in self.materials[c * h..(c + 1) * h].iter().enumerate() {
                 let m = Material::from_u8(m);
-                let third = c * 3 / w;
                 if m.is_green() {
                     green[third] += 1;
                     if r >= bottom_start {
