@@ -7,7 +7,7 @@
 use std::fmt::Write as _;
 
 use proptest::prelude::*;
-use reward_fsm::Machine;
+use reward_fsm::{Counterfactual, Machine};
 
 /// A tiny deterministic generator (SplitMix64) for building machines from a seed.
 struct Gen(u64);
@@ -231,10 +231,19 @@ proptest! {
         prop_assert!(again == machine);
         let mut bound = machine.bind(&NAMES, gamma).unwrap();
         let _ = machine.to_dot();
+        let mut counterfactuals = vec![Counterfactual::default(); machine.num_phases()];
         for row in &rows {
+            bound.evaluate_from_every_phase(row, &mut counterfactuals).unwrap();
+            let current = counterfactuals[bound.phase()];
+            prop_assert!(counterfactuals.iter().all(|c| c.reward.is_finite()));
             let outcome = bound.step(row).map_err(|e| TestCaseError::fail(e.to_string()))?;
             prop_assert!(outcome.reward.is_finite());
             prop_assert!(outcome.terms.iter().all(|t| t.is_finite()));
+            // From the current phase, the counterfactual is the step itself.
+            prop_assert!((current.reward - outcome.reward).abs() <= 1e-9 * (1.0 + outcome.reward.abs()),
+                "counterfactual {} vs step {}", current.reward, outcome.reward);
+            prop_assert_eq!(current.next_phase, outcome.next_phase);
+            prop_assert_eq!(current.termination, outcome.termination.map(|t| t.kind));
             if outcome.termination.is_some() {
                 bound.reset();
             }
