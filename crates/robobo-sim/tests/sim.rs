@@ -57,6 +57,11 @@ fn every_task_file_passes_check_env() {
     files.sort();
     assert!(files.len() >= 3);
     for path in files {
+        if path.file_name().is_some_and(|n| n == "grasp.ron") {
+            // Seed 000's grasp task has its own model and loader (src/grasp.rs), not an arena.
+            robobo_sim::GraspTask::from_path(&path).unwrap();
+            continue;
+        }
         let task = Task::from_path(&path).unwrap();
         let report = check_env(&task, 11, 700).unwrap_or_else(|e| panic!("{e}"));
         assert!(
