@@ -61,6 +61,13 @@ pub enum ErrorKind {
         /// The number of environments.
         expected: usize,
     },
+    /// [`crate::VecEnv::reset_one`] was given an index past the last environment.
+    NoSuchEnv {
+        /// The index given.
+        index: usize,
+        /// The number of environments.
+        count: usize,
+    },
     /// [`crate::check_env`] found the environment misbehaving.
     Check {
         /// The task's name.
@@ -163,6 +170,9 @@ impl fmt::Display for SimError {
             }
             ErrorKind::BatchSize { given, expected } => {
                 write!(f, "{given} values given for {expected} environments")
+            }
+            ErrorKind::NoSuchEnv { index, count } => {
+                write!(f, "no environment {index}: there are {count} (0..{count})")
             }
             ErrorKind::Check { task, message } => write!(f, "check_env({task}): {message}"),
             ErrorKind::Image { path, message } => {

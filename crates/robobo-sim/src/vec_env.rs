@@ -50,14 +50,18 @@ impl VecEnv {
         Ok(&self.observations)
     }
 
-    /// Resets environment `i` with `seed`.
-    ///
-    /// # Panics
-    /// If `i >= len()`.
-    pub fn reset_one(&mut self, i: usize, seed: u64) -> &[f32] {
-        self.envs[i].reset(seed);
+    /// Resets environment `i` with `seed` and returns its first observation.
+    pub fn reset_one(&mut self, i: usize, seed: u64) -> Result<&[f32], SimError> {
+        let expected = self.envs.len();
+        let env = self.envs.get_mut(i).ok_or_else(|| {
+            SimError::new(ErrorKind::BatchSize {
+                given: i + 1,
+                expected,
+            })
+        })?;
+        env.reset(seed);
         self.gather();
-        self.envs[i].observation()
+        Ok(self.envs[i].observation())
     }
 
     /// Steps environment `i` with `actions[i]`.

@@ -553,6 +553,13 @@ fn a_vector_of_envs_steps_like_single_envs() {
     }
     let err = batch.step(&[0, 0]).unwrap_err();
     assert_eq!(err.to_string(), "2 values given for 3 environments");
+    singles[1].reset(9);
+    assert_eq!(batch.reset_one(1, 9).unwrap(), singles[1].observation());
+    assert_eq!(&batch.observations()[13..26], singles[1].observation());
+    assert_eq!(
+        batch.reset_one(3, 0).unwrap_err().to_string(),
+        "no environment 3: there are 3 (0..3)"
+    );
 }
 
 #[test]
