@@ -52,13 +52,11 @@ impl VecEnv {
 
     /// Resets environment `i` with `seed` and returns its first observation.
     pub fn reset_one(&mut self, i: usize, seed: u64) -> Result<&[f32], SimError> {
-        let expected = self.envs.len();
-        let env = self.envs.get_mut(i).ok_or_else(|| {
-            SimError::new(ErrorKind::BatchSize {
-                given: i + 1,
-                expected,
-            })
-        })?;
+        let count = self.envs.len();
+        let env = self
+            .envs
+            .get_mut(i)
+            .ok_or_else(|| SimError::new(ErrorKind::NoSuchEnv { index: i, count }))?;
         env.reset(seed);
         self.gather();
         Ok(self.envs[i].observation())
