@@ -302,6 +302,49 @@ fn a_pushed_block_moves_and_stays_in_the_pusher() {
 }
 
 #[test]
+fn the_pusher_keeps_the_block_through_push_homes_gentle_curves() {
+    let task = load("push_home");
+    let (left, right) = (1, 2); // (10, 40) and (40, 10)
+    let mut kept = 0;
+    let mut tried = 0;
+    for seed in 0..10 {
+        let mut env = Env::new(&task).unwrap();
+        env.reset(seed);
+        // Steer at the block until it is in the fork.
+        let mut steps = 0;
+        while sig(&env, "block_in_pusher") == 0.0 && steps < 40 {
+            let b = sig(&env, "block_bearing");
+            let action = if b > 0.1 {
+                left
+            } else if b < -0.1 {
+                right
+            } else {
+                0
+            };
+            if env.step(action).unwrap().done() {
+                break;
+            }
+            steps += 1;
+        }
+        if sig(&env, "block_in_pusher") == 0.0 || env.is_done() {
+            continue;
+        }
+        tried += 1;
+        // Four curves one way, four the other: 8 * 13.7 degrees of turning.
+        let mut held = true;
+        for action in [left, left, left, left, right, right, right, right] {
+            if env.step(action).unwrap().done() {
+                break;
+            }
+            held &= sig(&env, "block_in_pusher") == 1.0;
+        }
+        kept += usize::from(held);
+    }
+    assert!(tried >= 8, "reached the block in {tried} of 10 episodes");
+    assert_eq!(kept, tried, "the fork lost the block while curving");
+}
+
+#[test]
 fn a_block_inside_the_target_is_delivered() {
     // Target centred on the block: delivered from the start, so the first step terminates.
     let mut env = Env::new(&push_scene(0.4, (0.0, 0.0))).unwrap();
