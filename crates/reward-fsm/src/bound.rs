@@ -388,9 +388,11 @@ impl BoundMachine {
         }
     }
 
+    /// Makes the pending slot state current. A swap, not a copy: every step rewrites all of
+    /// `pending_prev` and every ema entry of `pending_ema` (the other entries are never read).
     fn commit_slots(&mut self) {
-        self.slot_prev.copy_from_slice(&self.pending_prev);
-        self.slot_ema.copy_from_slice(&self.pending_ema);
+        std::mem::swap(&mut self.slot_prev, &mut self.pending_prev);
+        std::mem::swap(&mut self.slot_ema, &mut self.pending_ema);
         self.slots_primed = true;
     }
 
@@ -420,17 +422,23 @@ impl BoundMachine {
         let start = self.phase;
         let phase = &def.phases[start];
 
+        // One block computes every term, terminal condition and rule guard of the phase.
+        let block = &phase.block;
+        crate::expr::run(&block.code, &mut self.regs);
+        let (term_results, rest) = block.results.split_at(phase.terms.len());
+        let (terminal_results, rule_results) = rest.split_at(phase.terminals.len());
+
         self.terms.fill(0.0);
         let mut term_total = 0.0;
-        for term in &phase.terms {
-            let contribution = term.weight * term.program.eval(&mut self.regs);
+        for (term, &result) in phase.terms.iter().zip(term_results) {
+            let contribution = term.weight * self.regs[result as usize];
             self.terms[term.component] += contribution;
             term_total += contribution;
         }
 
         let mut terminal = None;
-        for &t in &phase.terminals {
-            if def.terminals[t].guard.eval(&mut self.regs) != 0.0 {
+        for (&t, &result) in phase.terminals.iter().zip(terminal_results) {
+            if self.regs[result as usize] != 0.0 {
                 terminal = Some(t);
                 break;
             }
@@ -438,12 +446,11 @@ impl BoundMachine {
 
         let mut fired = None;
         if terminal.is_none() {
-            for &r in &phase.rules {
-                let rule = &def.rules[r];
-                let holds = rule.guard.eval(&mut self.regs) != 0.0;
+            for (&r, &result) in phase.rules.iter().zip(rule_results) {
+                let holds = self.regs[result as usize] != 0.0;
                 let count = if holds { self.dwell[r] + 1 } else { 0 };
                 self.dwell[r] = count;
-                if count >= rule.dwell {
+                if count >= def.rules[r].dwell {
                     fired = Some(r);
                     break;
                 }
@@ -467,15 +474,16 @@ impl BoundMachine {
         if !reward.is_finite() {
             self.ended = Some(usize::MAX);
             let parts = (term_total, bonus, terminal_reward, shaping, reward);
-            return Err(non_finite_part(def, start, &mut self.regs, parts));
+            return Err(non_finite_part(def, start, &self.regs, parts));
         }
 
-        self.slot_prev.copy_from_slice(&self.pending_prev);
-        self.slot_ema.copy_from_slice(&self.pending_ema);
+        std::mem::swap(&mut self.slot_prev, &mut self.pending_prev);
+        std::mem::swap(&mut self.slot_ema, &mut self.pending_ema);
         self.slots_primed = true;
         if def.shaping {
-            let inputs = def.const_base;
-            self.prev_regs[..inputs].copy_from_slice(&self.regs[..inputs]);
+            // This step's registers become the previous ones (a swap: the next step rewrites every input
+            // register, and both files hold the constants).
+            std::mem::swap(&mut self.regs, &mut self.prev_regs);
             self.has_prev_regs = true;
         }
         self.episode_step += 1;
@@ -567,22 +575,27 @@ impl BoundMachine {
                 _ => 0.0,
             };
             self.regs[sip] = if current { actual_sip } else { 1.0 };
+            let block = &phase.block;
+            crate::expr::run(&block.code, &mut self.regs);
+            let (term_results, rest) = block.results.split_at(phase.terms.len());
+            let (terminal_results, rule_results) = rest.split_at(phase.terminals.len());
             let mut reward = 0.0;
-            for term in &phase.terms {
-                reward += term.weight * term.program.eval(&mut self.regs);
+            for (term, &result) in phase.terms.iter().zip(term_results) {
+                reward += term.weight * self.regs[result as usize];
             }
             let terminal = phase
                 .terminals
                 .iter()
-                .copied()
-                .find(|&t| def.terminals[t].guard.eval(&mut self.regs) != 0.0);
+                .zip(terminal_results)
+                .find(|(_, result)| self.regs[**result as usize] != 0.0)
+                .map(|(&t, _)| t);
             let mut next = u;
             if let Some(t) = terminal {
                 reward += def.terminals[t].reward;
             } else {
-                for &r in &phase.rules {
+                for (&r, &result) in phase.rules.iter().zip(rule_results) {
                     let rule = &def.rules[r];
-                    if rule.guard.eval(&mut self.regs) != 0.0 {
+                    if self.regs[result as usize] != 0.0 {
                         let accumulated = if current { self.dwell[r] } else { 0 };
                         if accumulated + 1 >= rule.dwell {
                             next = rule.to;
@@ -615,13 +628,14 @@ impl BoundMachine {
 fn non_finite_part(
     def: &Definition,
     phase: usize,
-    regs: &mut [f64],
+    regs: &[f64],
     (terms, bonus, terminal, shaping, reward): (f64, f64, f64, f64, f64),
 ) -> StepError {
     let phase = &def.phases[phase];
     if !terms.is_finite() {
-        for term in &phase.terms {
-            let value = term.weight * term.program.eval(regs);
+        // The registers still hold this step's term values.
+        for (term, &result) in phase.terms.iter().zip(&phase.block.results) {
+            let value = term.weight * regs[result as usize];
             if !value.is_finite() {
                 return StepError::NonFiniteReward {
                     part: format!("term \"{}\" in phase \"{}\"", term.name, phase.name),

@@ -55,6 +55,17 @@ pub(crate) struct Phase {
     pub(crate) terminals: Vec<usize>,
     pub(crate) on_enter: f64,
     pub(crate) potential: Option<Program>,
+    /// The terms, the terminal conditions and the rules of this phase computed in one block.
+    pub(crate) block: Block,
+}
+
+/// Straight-line code computing a phase's values of one step: `results` are the registers of its terms
+/// (in order), then of its terminal conditions (in `Phase::terminals` order), then of its rules (in
+/// `Phase::rules` order).
+#[derive(Debug, Default)]
+pub(crate) struct Block {
+    pub(crate) code: Box<[expr::Instr]>,
+    pub(crate) results: Vec<u32>,
 }
 
 #[derive(Debug)]
@@ -63,7 +74,6 @@ pub(crate) struct Term {
     /// Index into the machine's term components.
     pub(crate) component: usize,
     pub(crate) weight: f64,
-    pub(crate) program: Program,
 }
 
 /// Whether a rule is a fallback or a phase's own transition.
@@ -81,7 +91,6 @@ pub(crate) struct Rule {
     pub(crate) kind: RuleKind,
     pub(crate) from: Vec<usize>,
     pub(crate) to: usize,
-    pub(crate) guard: Program,
     pub(crate) guard_text: String,
     pub(crate) dwell: u32,
     pub(crate) bonus: f64,
@@ -91,7 +100,6 @@ pub(crate) struct Rule {
 pub(crate) struct Terminal {
     pub(crate) name: String,
     pub(crate) kind: TerminalKind,
-    pub(crate) guard: Program,
     pub(crate) reward: f64,
     /// Empty: every phase.
     pub(crate) phases: Vec<usize>,
@@ -365,6 +373,9 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
     let mut rules: Vec<Rule> = Vec::new();
     let mut rule_literals: Vec<Text> = Vec::new();
     let mut guard_exprs: Vec<Expr> = Vec::new();
+    let mut term_exprs: Vec<Vec<Expr>> = Vec::new();
+    let mut phase_term_exprs: Vec<Expr> = Vec::new();
+    let mut terminal_exprs: Vec<Expr> = Vec::new();
     let mut own_transitions: Vec<Vec<usize>> = Vec::new();
     let mut shaping = false;
     for (phase_index, phase) in spec.phases.iter().enumerate() {
@@ -382,6 +393,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
             }
             let weight = compiler.finite(term.weight, "the weight", &term.name, &context)?;
             let expr = compiler.expression(&mut scope, &term.expr, None, &context)?;
+            phase_term_exprs.push(expr.clone());
             let component = match term_names.iter().position(|n| n == term.name.as_str()) {
                 Some(c) => c,
                 None => {
@@ -393,7 +405,6 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 name: term.name.as_str().to_string(),
                 component,
                 weight,
-                program: emitter.emit(&expr),
             });
         }
         let on_enter = compiler.finite(phase.on_enter, "`on_enter`", &phase.name, &phase_context)?;
@@ -450,7 +461,6 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 kind: RuleKind::Transition,
                 from: vec![phase_index],
                 to,
-                guard: emitter.emit(&guard),
                 guard_text: transition.when.as_str().to_string(),
                 dwell: transition.dwell,
                 bonus,
@@ -459,6 +469,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
             guard_exprs.push(guard);
         }
         own_transitions.push(own);
+        term_exprs.push(std::mem::take(&mut phase_term_exprs));
         phases.push(Phase {
             name: phase.name.as_str().to_string(),
             terms,
@@ -466,6 +477,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
             terminals: Vec::new(),
             on_enter,
             potential,
+            block: Block::default(),
         });
     }
 
@@ -526,7 +538,6 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
             kind: RuleKind::Fallback,
             from,
             to,
-            guard: emitter.emit(&guard),
             guard_text: fallback.when.as_str().to_string(),
             dwell: fallback.dwell,
             bonus,
@@ -581,10 +592,10 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 phase.terminals.push(index);
             }
         }
+        terminal_exprs.push(guard.clone());
         terminals.push(Terminal {
             name: terminal.name.as_str().to_string(),
             kind: terminal.kind,
-            guard: emitter.emit(&guard),
             reward,
             phases: in_phases,
         });
@@ -599,21 +610,26 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
             arg: emitter.emit(&s.arg),
         })
         .collect();
-    // Constants and temporaries go after the inputs (signals, built-ins, slots).
+    // Each phase's terms, terminal conditions and rules as one block of straight-line code.
+    for (p, phase) in phases.iter_mut().enumerate() {
+        let exprs: Vec<&Expr> = term_exprs[p]
+            .iter()
+            .chain(phase.terminals.iter().map(|&t| &terminal_exprs[t]))
+            .chain(phase.rules.iter().map(|&r| &guard_exprs[r]))
+            .collect();
+        let (code, results) = emitter.block(&exprs);
+        phase.block = Block { code, results };
+    }
+    // Constants, block results and temporaries go after the inputs (signals, built-ins, slots).
     let (layout, resolve) = emitter.finish(signals.len() + BUILTINS.len() + slots.len());
     for phase in &mut phases {
-        for term in &mut phase.terms {
-            term.program.resolve(&resolve);
+        expr::resolve_code(&mut phase.block.code, &resolve);
+        for result in &mut phase.block.results {
+            *result = resolve(*result);
         }
         if let Some(potential) = &mut phase.potential {
             potential.resolve(&resolve);
         }
-    }
-    for rule in &mut rules {
-        rule.guard.resolve(&resolve);
-    }
-    for terminal in &mut terminals {
-        terminal.guard.resolve(&resolve);
     }
     for slot in &mut slots {
         slot.arg.resolve(&resolve);

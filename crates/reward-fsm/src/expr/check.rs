@@ -434,15 +434,18 @@ fn fold_ternary(op: Ternary, a: Expr, b: Expr, c: Expr) -> Expr {
 /// Operands of constants and temporaries before their registers are known: tagged in the top bits.
 const CONST_TAG: u32 = 1 << 30;
 const TEMP_TAG: u32 = 2 << 30;
+const OUTPUT_TAG: u32 = 3 << 30;
 const TAGS: u32 = 3 << 30;
 
 /// Emits programs for a whole machine, sharing one pool of constants and one area of temporaries.
-/// After the last program, [`Emitter::finish`] gives the register layout and resolves the operands.
+/// After the last program, [`Emitter::finish`] gives the register layout and resolves the operands:
+/// inputs, then constants, then block outputs, then temporaries.
 #[derive(Debug, Default)]
 pub(crate) struct Emitter {
     constants: Vec<f64>,
     temps_in_use: u32,
     temps: u32,
+    outputs: u32,
 }
 
 /// Where the constants and temporaries are in the register file.
@@ -475,6 +478,27 @@ impl Emitter {
         self.temps_in_use = 0;
         self.operand(expr, &mut code);
         Program::Code(code.into_boxed_slice())
+    }
+
+    /// One straight-line block computing several expressions; each result lands in a register of its
+    /// own (returned in order) that later expressions of the block do not overwrite.
+    pub(crate) fn block(&mut self, exprs: &[&Expr]) -> (Box<[Instr]>, Vec<u32>) {
+        let mut code = Vec::new();
+        let mut results = Vec::with_capacity(exprs.len());
+        for expr in exprs {
+            self.temps_in_use = 0;
+            let mut result = self.operand(expr, &mut code);
+            if result & TAGS == TEMP_TAG
+                && let Some(last) = code.last_mut()
+            {
+                // The last instruction produced this temporary: give it an output register instead.
+                result = OUTPUT_TAG | self.outputs;
+                self.outputs += 1;
+                last.dst = result;
+            }
+            results.push(result);
+        }
+        (code.into_boxed_slice(), results)
     }
 
     fn constant(&mut self, value: f64) -> u32 {
@@ -538,7 +562,8 @@ impl Emitter {
     /// maps a program's placeholder operands to registers.
     pub(crate) fn finish(self, inputs: usize) -> (Layout, impl Fn(u32) -> u32) {
         let const_base = inputs as u32;
-        let temp_base = const_base + self.constants.len() as u32;
+        let output_base = const_base + self.constants.len() as u32;
+        let temp_base = output_base + self.outputs;
         let layout = Layout {
             registers: temp_base as usize + self.temps as usize,
             const_base: const_base as usize,
@@ -547,6 +572,7 @@ impl Emitter {
         let resolve = move |operand: u32| match operand & TAGS {
             CONST_TAG => const_base + (operand & !TAGS),
             TEMP_TAG => temp_base + (operand & !TAGS),
+            OUTPUT_TAG => output_base + (operand & !TAGS),
             _ => operand,
         };
         (layout, resolve)

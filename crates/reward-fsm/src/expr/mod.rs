@@ -5,7 +5,7 @@ mod parse;
 mod program;
 
 pub(crate) use check::{BUILTINS, CheckErrorKind, Emitter, Expr, Scope, SlotKind, Type};
-pub(crate) use program::Program;
+pub(crate) use program::{Instr, Program, resolve_code, run};
 
 /// Why an expression was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -202,18 +202,24 @@ impl Program {
     /// Rewrites the placeholder operands of constants and temporaries (see [`super::check::Emitter`]).
     pub(crate) fn resolve(&mut self, resolve: impl Fn(u32) -> u32) {
         if let Program::Code(code) = self {
-            for instr in code.iter_mut() {
-                instr.dst = resolve(instr.dst);
-                instr.a = resolve(instr.a);
-                instr.b = resolve(instr.b);
-                instr.c = resolve(instr.c);
-            }
+            resolve_code(code, resolve);
         }
     }
 }
 
+/// Rewrites the placeholder operands of `code`.
+pub(crate) fn resolve_code(code: &mut [Instr], resolve: impl Fn(u32) -> u32) {
+    for instr in code.iter_mut() {
+        instr.dst = resolve(instr.dst);
+        instr.a = resolve(instr.a);
+        instr.b = resolve(instr.b);
+        instr.c = resolve(instr.c);
+    }
+}
+
+/// Runs straight-line code; returns the last result (0 for no code).
 #[inline(never)]
-fn run(code: &[Instr], regs: &mut [f64]) -> f64 {
+pub(crate) fn run(code: &[Instr], regs: &mut [f64]) -> f64 {
     let mut value = 0.0;
     for instr in code {
         let a = regs[instr.a as usize];

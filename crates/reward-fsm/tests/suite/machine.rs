@@ -196,3 +196,24 @@ fn the_format_reference_example_loads_without_warnings() {
         ["centre", "approach", "carry", "deliver"]
     );
 }
+
+#[test]
+fn an_overflowing_reward_is_an_error_naming_the_term_and_ends_the_episode() {
+    let machine = load(
+        r#"Machine(
+            signals: { "x": Number },
+            initial: "only",
+            phases: [Phase(name: "only", terms: [Term(name: "fine", expr: "x"), Term(name: "cube", expr: "x * x * x")])],
+        )"#,
+    );
+    let mut bound = machine.bind(&["x"], 1.0).unwrap();
+    assert_eq!(bound.step(&[2.0]).unwrap().reward, 10.0);
+    let error = bound.step(&[1e200]).unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        "the reward of term \"cube\" in phase \"only\" is not finite (inf)"
+    );
+    assert!(bound.has_ended());
+    bound.reset();
+    assert_eq!(bound.step(&[1.0]).unwrap().reward, 2.0);
+}
