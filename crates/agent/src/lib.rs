@@ -13,6 +13,9 @@
 //!   (safetensors + RON).
 //! - [`CandleReference`]: the same update written the straightforward candle way, the yardstick the
 //!   fused training step is tested and benchmarked against.
+//! - Seed 000's tabular learner: [`FiniteMdp`], [`explore`] (uniform random actions within a [`Budget`]),
+//!   [`TabularModel`] (counts for P, means for r), [`policy_iteration`] (exact evaluation by
+//!   [`solve_markov_reward`]).
 //!
 //! A run is deterministic from its seed and uses one thread: the training step calls candle's matrix
 //! kernel (`gemm`) directly with no thread pool, so the numbers do not depend on `RAYON_NUM_THREADS`.
@@ -66,6 +69,7 @@ mod learner;
 mod network;
 mod reference;
 mod replay;
+mod tabular;
 
 #[cfg(test)]
 mod tests;
@@ -77,3 +81,7 @@ pub use env::{EnvStep, Environment};
 pub use error::{Error, ErrorKind};
 pub use reference::CandleReference;
 pub use replay::{Batch, ReplayBuffer, Transition};
+pub use tabular::{
+    Budget, Exploration, FiniteMdp, MdpStep, Policy, TabularError, TabularErrorKind, TabularModel,
+    evaluate_policy, explore, policy_iteration, solve_markov_reward,
+};
