@@ -155,7 +155,9 @@ pub struct CameraImage {
     hits: Vec<(f32, f32, f32, Material)>,
 }
 
-/// The camera's colour features.
+/// The camera's colour features, counted from the material each pixel sees: an exact colour mask
+/// (green = food and the target area, red = the block), as the course's HSV threshold would give on
+/// these flat colours.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct CameraFeatures {
     /// Green fraction (0..100) in the left, centre and right vertical thirds.
