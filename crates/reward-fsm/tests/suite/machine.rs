@@ -76,7 +76,10 @@ fn serde_round_trip_gives_an_identical_machine() {
     let mut sources = vec![SEED002.to_string()];
     if let Ok(entries) = std::fs::read_dir(&shipped) {
         // Files only: scenarios/rewards/grasp/ holds seed 000's machines (kept out of the arena grid).
-        let mut paths: Vec<_> = entries.map(|e| e.unwrap().path()).filter(|p| p.is_file()).collect();
+        let mut paths: Vec<_> = entries
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file())
+            .collect();
         paths.sort();
         sources.extend(paths.iter().map(|p| std::fs::read_to_string(p).unwrap()));
     }
