@@ -9,13 +9,13 @@ use crate::robot;
 use crate::sensors::{CameraFeatures, CameraImage, SceneItem, gather_scene, ir_readings};
 use crate::signals::{NUM_SIGNALS, SIGNAL_NAMES, idx};
 use crate::task::{IrNoise, Layout, ObservationPart, Task, TaskKind};
-use crate::world::{World, draw_layout};
+use crate::world::{BlockContact, World, draw_layout};
 
 /// What one [`Env::step`] reports; the observation and signals are read from the env.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepResult {
-    /// The task's own end: all food collected (collect) or the block delivered (push_home).
-    /// Avoid never terminates.
+    /// The task's own end: all food collected (collect), the block delivered (push_home), the block
+    /// touched or a wall or obstacle hit (touch_any, touch_front). Avoid never terminates.
     pub terminated: bool,
     /// The time limit was reached without the task ending (bootstrap from the next state).
     pub truncated: bool,
@@ -46,7 +46,7 @@ pub struct EpisodeMetrics {
     /// The first step at which the block lay in the target area.
     pub steps_to_deliver: Option<u32>,
     /// The task kind's primary metric: avoid = `distance_without_collision` (m), collect =
-    /// `food_collected`, push_home = `delivered` (0/1). Name and unit: [`TaskKind::primary_metric`].
+    /// `food_collected`, push_home = `delivered` (0/1), touch_any and touch_front = `success` (0/1). Name and unit: [`TaskKind::primary_metric`].
     pub primary: f64,
 }
 
@@ -74,6 +74,8 @@ pub struct Env {
     last_action: Option<usize>,
     metrics: EpisodeMetrics,
     diagonal: f64,
+    /// A touch task's outcome so far: whether the goal contact happened.
+    touch_success: bool,
 }
 
 impl Env {
@@ -110,6 +112,7 @@ impl Env {
             last_action: None,
             metrics: zero_metrics(),
             diagonal: task.arena_size * std::f64::consts::SQRT_2,
+            touch_success: false,
         };
         env.reset(0);
         Ok(env)
@@ -135,8 +138,10 @@ impl Env {
         self.last_action = None;
         self.metrics = zero_metrics();
         self.metrics.delivered = self.world.delivered();
+        self.touch_success = false;
         self.sense();
         self.update_signals(0.0, 0.0, false, 0);
+        self.update_touch_signals(None, false);
         &self.observation
     }
 
@@ -157,9 +162,20 @@ impl Env {
         let mut collided = false;
         let mut food_collected = 0;
         let has_food = !self.world.food.is_empty();
+        let has_block = self.world.block_pose().is_some();
+        // The first contact with the block in this step, and whether a wall was touched (read by
+        // geometry after each physics step; neither changes the physics).
+        let mut contact = None;
+        let mut wall_hit = false;
         let dt = self.task.physics.dt as f32;
         for _ in 0..self.task.physics.substeps {
             collided |= self.world.substep(drive.forward, drive.turn, dt);
+            if collided && !wall_hit {
+                wall_hit = self.world.robot_touches_wall();
+            }
+            if has_block && contact.is_none() {
+                contact = self.world.block_contact();
+            }
             let (p, _) = self.world.robot_pose();
             path += f64::from(p.sub(previous).length());
             previous = p;
@@ -193,11 +209,19 @@ impl Env {
         self.last_action = Some(action);
         self.sense();
         self.update_signals(speed, f64::from(moved.length()), collided, food_collected);
+        self.update_touch_signals(contact, wall_hit);
 
         let terminated = match self.task.kind {
             TaskKind::Avoid => false,
             TaskKind::Collect => self.world.food.iter().all(|f| !f.alive),
             TaskKind::PushHome => self.metrics.delivered,
+            TaskKind::TouchAny | TaskKind::TouchFront => {
+                self.touch_success = match self.task.kind {
+                    TaskKind::TouchAny => contact.is_some(),
+                    _ => contact == Some(BlockContact::Front),
+                };
+                contact.is_some() || collided
+            }
         };
         let truncated = !terminated && self.metrics.steps >= self.task.time_limit;
         self.done = terminated || truncated;
@@ -225,7 +249,9 @@ impl Env {
             match *part {
                 ObservationPart::Ir(n) => bounds.extend([(0.0, n.apply(ir_max)); 8]),
                 ObservationPart::Wheels(n) => bounds.extend([(n.apply(-100.0).min(0.0), n.apply(100.0)); 2]),
-                ObservationPart::GreenThirds(n) => bounds.extend([(0.0, n.apply(100.0)); 3]),
+                ObservationPart::GreenThirds(n) | ObservationPart::RedThirds(n) => {
+                    bounds.extend([(0.0, n.apply(100.0)); 3])
+                }
                 ObservationPart::RedBottom => bounds.push((0.0, 1.0)),
             }
         }
@@ -259,6 +285,7 @@ impl Env {
             TaskKind::Avoid => m.distance_without_collision,
             TaskKind::Collect => f64::from(m.food_collected),
             TaskKind::PushHome => f64::from(u8::from(m.delivered)),
+            TaskKind::TouchAny | TaskKind::TouchFront => f64::from(u8::from(self.touch_success)),
         };
         m
     }
@@ -346,6 +373,12 @@ impl Env {
                     self.observation[i] = f32::from(u8::from(self.features.red_bottom));
                     i += 1;
                 }
+                ObservationPart::RedThirds(n) => {
+                    for &r in &self.features.red {
+                        self.observation[i] = n.apply(r);
+                        i += 1;
+                    }
+                }
             }
         }
     }
@@ -414,6 +447,16 @@ impl Env {
         s[idx::TARGET_BEARING] = tb;
         s[idx::DELIVERED] = f64::from(u8::from(self.metrics.delivered));
         s[idx::STEP] = f64::from(self.metrics.steps);
+    }
+}
+
+impl Env {
+    fn update_touch_signals(&mut self, contact: Option<BlockContact>, wall_hit: bool) {
+        let s = &mut self.signals;
+        s[idx::CONTACT] = f64::from(u8::from(contact.is_some()));
+        s[idx::CONTACT_FRONT] = f64::from(u8::from(contact == Some(BlockContact::Front)));
+        s[idx::CONTACT_OTHER] = f64::from(u8::from(contact == Some(BlockContact::Other)));
+        s[idx::WALL_HIT] = f64::from(u8::from(wall_hit));
     }
 }
 

@@ -1,7 +1,7 @@
 //! The signal table: the same names in the same order for every task.
 
 /// The number of signals.
-pub const NUM_SIGNALS: usize = 40;
+pub const NUM_SIGNALS: usize = 44;
 
 /// The signal names, in the order of [`crate::Env::signals`]. Units and neutral values:
 ///
@@ -30,6 +30,10 @@ pub const NUM_SIGNALS: usize = 40;
 /// | `target_distance`, `target_bearing` | axle midpoint to the target area's centre (m, rad); no target: the arena diagonal and 0 |
 /// | `delivered` | 1 if the block's centre lies inside the target area |
 /// | `step` | agent steps so far this episode |
+/// | `contact` | 1 if the robot (body or pusher) came within 2 mm of the block at any physics step of this agent step |
+/// | `contact_front` | 1 if that first contact was with the front: the block's centre ahead of the body's front face and within the body's width (the pusher's mouth and prong tips count) |
+/// | `contact_other` | 1 if that first contact was with any other part (a side, the back, the outside of a prong) |
+/// | `wall_hit` | 1 if the robot touched an arena wall at any physics step of this agent step (obstacles excluded) |
 pub const SIGNAL_NAMES: [&str; NUM_SIGNALS] = [
     "ir_back_l",
     "ir_back_r",
@@ -71,6 +75,10 @@ pub const SIGNAL_NAMES: [&str; NUM_SIGNALS] = [
     "target_bearing",
     "delivered",
     "step",
+    "contact",
+    "contact_front",
+    "contact_other",
+    "wall_hit",
 ];
 
 /// Index of each signal in [`SIGNAL_NAMES`].
@@ -104,6 +112,10 @@ pub(crate) mod idx {
     pub const TARGET_BEARING: usize = 37;
     pub const DELIVERED: usize = 38;
     pub const STEP: usize = 39;
+    pub const CONTACT: usize = 40;
+    pub const CONTACT_FRONT: usize = 41;
+    pub const CONTACT_OTHER: usize = 42;
+    pub const WALL_HIT: usize = 43;
 }
 
 /// The index of signal `name` in [`SIGNAL_NAMES`].

@@ -17,6 +17,13 @@ pub enum TaskKind {
     /// Push the red block into the green target area; terminates when it is delivered.
     /// Primary metric: delivered (0 or 1).
     PushHome,
+    /// Seed 001's first goal: touch the red block with any part of the robot. Terminates on the first
+    /// contact (success) or on touching a wall or obstacle (failure). Primary metric: success (0 or 1).
+    TouchAny,
+    /// Seed 001's second goal: touch the red block with the front (the pusher, or the body's front face)
+    /// only. Terminates on the first contact, a success only if it was with the front, or on touching a
+    /// wall or obstacle. Primary metric: success (0 or 1).
+    TouchFront,
 }
 
 impl TaskKind {
@@ -26,6 +33,7 @@ impl TaskKind {
             TaskKind::Avoid => ("distance_without_collision", "m"),
             TaskKind::Collect => ("food_collected", "blocks"),
             TaskKind::PushHome => ("delivered", "0/1"),
+            TaskKind::TouchAny | TaskKind::TouchFront => ("success", "0/1"),
         }
     }
 }
@@ -96,6 +104,8 @@ pub enum ObservationPart {
     GreenThirds(Normalise),
     /// Red present in the bottom third of the camera image: 0 or 1.
     RedBottom,
+    /// The camera's red fraction per vertical third (left, centre, right), 0..100, normalised.
+    RedThirds(Normalise),
 }
 
 impl ObservationPart {
@@ -104,7 +114,7 @@ impl ObservationPart {
         match self {
             ObservationPart::Ir(_) => 8,
             ObservationPart::Wheels(_) => 2,
-            ObservationPart::GreenThirds(_) => 3,
+            ObservationPart::GreenThirds(_) | ObservationPart::RedThirds(_) => 3,
             ObservationPart::RedBottom => 1,
         }
     }
@@ -552,6 +562,9 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
                 "a PushHome task needs a `block` and a `target`".into(),
             ));
         }
+        TaskKind::TouchAny | TaskKind::TouchFront if block.is_none() => {
+            return Err(bad("block", "a touch task needs a `block` to touch".into()));
+        }
         _ => {}
     }
     // Obstacles and food share the placement grid's free cells.
@@ -619,7 +632,10 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
     }
     for (i, part) in raw.observation.iter().enumerate() {
         let norm = match part {
-            ObservationPart::Ir(n) | ObservationPart::Wheels(n) | ObservationPart::GreenThirds(n) => Some(*n),
+            ObservationPart::Ir(n)
+            | ObservationPart::Wheels(n)
+            | ObservationPart::GreenThirds(n)
+            | ObservationPart::RedThirds(n) => Some(*n),
             ObservationPart::RedBottom => None,
         };
         if let Some(n) = norm

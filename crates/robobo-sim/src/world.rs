@@ -19,6 +19,15 @@ const WALL_THICKNESS: f32 = 0.2;
 /// The robot touches a wall or obstacle when it is closer than this (m).
 const TOUCH: f32 = 0.002;
 
+/// Which part of the robot touches the block (see [`World::block_contact`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum BlockContact {
+    /// The front: the pusher's mouth or tips, or the body's front face.
+    Front,
+    /// Any other part.
+    Other,
+}
+
 /// A static box the sensors see.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Solid {
@@ -390,6 +399,44 @@ impl World {
                     };
                     grown.overlaps(part)
                 })
+        })
+    }
+
+    /// Whether the robot's body or pusher is within [`TOUCH`] of an arena wall (obstacles excluded).
+    pub fn robot_touches_wall(&self) -> bool {
+        let reach = self.half_arena - TOUCH;
+        self.robot_boxes().iter().flatten().any(|part| {
+            part.corners()
+                .iter()
+                .any(|c| c.x.abs() >= reach || c.y.abs() >= reach)
+        })
+    }
+
+    /// Whether the robot's body or pusher is within [`TOUCH`] of the block, and with which part: the
+    /// front when the block's centre lies ahead of the body's front face and within the body's width
+    /// (the pusher's mouth and the prongs' tips), any other part otherwise. Read by geometry, like
+    /// [`World::robot_touches_static`]; it never changes the physics.
+    pub fn block_contact(&self) -> Option<BlockContact> {
+        let block = self.block_solid()?;
+        let grown = Obb {
+            half: block.obb.half.add(Vec2::new(TOUCH, TOUCH)),
+            ..block.obb
+        };
+        if !self
+            .robot_boxes()
+            .iter()
+            .flatten()
+            .any(|part| grown.overlaps(part))
+        {
+            return None;
+        }
+        let (p, heading) = self.robot_pose();
+        let l = Obb::new(p, heading, Vec2::new(1.0, 1.0)).to_local(block.obb.centre);
+        let front = l.x >= robot::BODY_FRONT as f32 && l.y.abs() <= robot::BODY_WIDTH as f32 / 2.0;
+        Some(if front {
+            BlockContact::Front
+        } else {
+            BlockContact::Other
         })
     }
 

@@ -75,7 +75,14 @@ fn every_task_file_passes_check_env() {
 #[test]
 fn observation_lengths_are_the_papers() {
     // avoid: 8 IR + 2 wheels; collect: + 3 green thirds; push_home: + red in the bottom third.
-    for (name, len, actions) in [("avoid", 10, 7), ("collect", 13, 7), ("push_home", 14, 3)] {
+    // touch_any, touch_front: 8 IR + 2 wheels + 3 red thirds + red in the bottom third, 5 actions.
+    for (name, len, actions) in [
+        ("avoid", 10, 7),
+        ("collect", 13, 7),
+        ("push_home", 14, 3),
+        ("touch_any", 14, 5),
+        ("touch_front", 14, 5),
+    ] {
         let env = Env::new(&load(name)).unwrap();
         assert_eq!(
             (env.observation_len(), env.num_actions()),
@@ -443,8 +450,16 @@ fn no_tunnelling_through_walls_at_full_speed_over_100000_steps() {
     eprintln!("deepest wall penetration {:.2} mm", deepest * 1000.0);
 }
 
-/// FNV-1a over the bits of every observation and signal of a seeded run.
+/// The length of the signal table when the golden digests of avoid, collect and push_home were pinned;
+/// signals appended since (seed 001's contact and wall signals) are covered by the touch digests.
+const PINNED_SIGNALS: usize = 40;
+
+/// FNV-1a over the bits of every observation and of the first `signals` signals of a seeded run.
 fn trajectory_digest(task: &Task, seed: u64, steps: usize) -> u64 {
+    trajectory_digest_of(task, seed, steps, PINNED_SIGNALS)
+}
+
+fn trajectory_digest_of(task: &Task, seed: u64, steps: usize, signals: usize) -> u64 {
     let mut env = Env::new(task).unwrap();
     let mut hash = 0xcbf29ce484222325u64;
     let mut eat = |bytes: &[u8]| {
@@ -461,7 +476,7 @@ fn trajectory_digest(task: &Task, seed: u64, steps: usize) -> u64 {
         for v in env.observation() {
             eat(&v.to_bits().to_le_bytes());
         }
-        for v in env.signals() {
+        for v in &env.signals()[..signals] {
             eat(&v.to_bits().to_le_bytes());
         }
         if r.done() {
@@ -717,4 +732,143 @@ fn inconsistent_tasks_are_rejected_naming_the_field() {
             .contains("field `actions[2].name`: duplicate action name \"left\""),
         "{err}"
     );
+}
+
+/// A touch scene: the block (6 cm, turned by up to +-0.3 rad) 0.3 m dead ahead of the robot, which
+/// carries the pusher (prong tips 0.113 m ahead of the axle).
+fn touch_scene(kind: &str) -> Task {
+    scene(
+        kind,
+        "block: Some((size: 0.06, height: 0.08, mass: 0.2, friction: 0.4, floor_damping: 4.0, \
+         distance: (0.3, 0.3), bearing_deg: 0.0)), pusher: true,",
+    )
+}
+
+fn touch_signals(env: &Env) -> [f64; 4] {
+    ["contact", "contact_front", "contact_other", "wall_hit"].map(|n| sig(env, n))
+}
+
+#[test]
+fn the_touch_signals_are_appended_after_the_original_table() {
+    assert_eq!(SIGNAL_NAMES.len(), 44);
+    assert_eq!(SIGNAL_NAMES[39], "step");
+    assert_eq!(
+        SIGNAL_NAMES[40..],
+        ["contact", "contact_front", "contact_other", "wall_hit"]
+    );
+}
+
+#[test]
+fn driving_straight_at_the_block_touches_it_with_the_front_on_the_second_step() {
+    // The block's near face is 0.3 - 0.03 to 0.3 - 0.0375 m ahead (its turn is within +-0.3 rad), the
+    // prong tips 0.113 m: a gap of 0.150-0.157 m. Full speed moves 0.12 m a step: no contact after the
+    // first step (tips at 0.233 m), contact during the second.
+    for kind in ["TouchAny", "TouchFront"] {
+        let mut env = Env::new(&touch_scene(kind)).unwrap();
+        for seed in 0..5 {
+            env.reset(seed);
+            assert_eq!(touch_signals(&env), [0.0; 4]);
+            let first = env.step(0).unwrap();
+            assert!(!first.done(), "{kind} seed {seed}");
+            assert_eq!(touch_signals(&env), [0.0; 4]);
+            let second = env.step(0).unwrap();
+            assert!(second.terminated && !second.truncated, "{kind} seed {seed}");
+            assert_eq!(touch_signals(&env), [1.0, 1.0, 0.0, 0.0], "{kind} seed {seed}");
+            assert_eq!(env.episode_metrics().primary, 1.0, "{kind} seed {seed}");
+            assert!(env.step(0).is_err(), "the episode is over");
+        }
+    }
+}
+
+/// Four spins of (-50, 50) turn the robot in place by 4 x 0.797 rad = 182.7 degrees: its back then faces
+/// the block.
+fn turn_around(env: &mut Env) {
+    for _ in 0..4 {
+        assert!(!env.step(1).unwrap().done());
+        assert_eq!(touch_signals(env), [0.0; 4]);
+    }
+}
+
+#[test]
+fn backing_into_the_block_is_another_contact_a_success_only_for_touch_any() {
+    // After turning round, the back (0.146 m behind the axle) is 0.117-0.124 m from the block's near
+    // face; backing at 0.12 m a step touches it in the first or second step.
+    for (kind, success) in [("TouchAny", 1.0), ("TouchFront", 0.0)] {
+        let mut env = Env::new(&touch_scene(kind)).unwrap();
+        for seed in 0..5 {
+            env.reset(seed);
+            turn_around(&mut env);
+            let mut steps = 0;
+            let end = loop {
+                steps += 1;
+                let r = env.step(2).unwrap();
+                if r.done() || steps == 3 {
+                    break r;
+                }
+            };
+            assert!(end.terminated && steps <= 2, "{kind} seed {seed}: {steps} steps");
+            assert_eq!(touch_signals(&env), [1.0, 0.0, 1.0, 0.0], "{kind} seed {seed}");
+            assert_eq!(env.episode_metrics().primary, success, "{kind} seed {seed}");
+        }
+    }
+}
+
+#[test]
+fn driving_into_a_wall_ends_a_touch_episode_as_a_failure() {
+    // Turned round (heading 182.7 degrees), the prong tips' far corner is 0.1155 m from the axle along
+    // -x; the wall's face is at -1.0 m, touched within 2 mm: 0.8825 m at 0.1199 m a step = 7.36 steps,
+    // so the eighth forward step touches it.
+    let mut env = Env::new(&touch_scene("TouchAny")).unwrap();
+    env.reset(0);
+    turn_around(&mut env);
+    for step in 1..=7 {
+        assert!(!env.step(0).unwrap().done(), "step {step}");
+        assert_eq!(touch_signals(&env), [0.0; 4]);
+    }
+    let hit = env.step(0).unwrap();
+    assert!(hit.terminated && !hit.truncated);
+    assert_eq!(touch_signals(&env), [0.0, 0.0, 0.0, 1.0]);
+    assert_eq!(sig(&env, "collided"), 1.0);
+    assert_eq!(env.episode_metrics().primary, 0.0);
+}
+
+#[test]
+fn a_touch_episode_is_truncated_after_the_time_limit() {
+    let task = Task {
+        time_limit: 5,
+        ..touch_scene("TouchAny")
+    };
+    let mut env = Env::new(&task).unwrap();
+    env.reset(1);
+    // Spinning in place never reaches the block (the back corners sweep 0.157 m, the block is 0.26 m away).
+    for step in 1..=4 {
+        assert!(!env.step(1).unwrap().done(), "step {step}");
+    }
+    let last = env.step(1).unwrap();
+    assert!(last.truncated && !last.terminated);
+    assert_eq!(env.episode_metrics().primary, 0.0);
+}
+
+#[test]
+fn the_touch_tasks_keep_their_golden_digests_over_the_whole_table() {
+    // Pinned like the others, over all 44 signals. The two tasks differ only in which contact is a
+    // success (a metric, not a signal), so the same seeded actions give the same trajectory.
+    const GOLDEN_TOUCH: [(&str, u64); 2] = [
+        ("touch_any", 0x9e902ae1a5da1570),
+        ("touch_front", 0x9e902ae1a5da1570),
+    ];
+    let digests: Vec<(&str, u64)> = GOLDEN_TOUCH
+        .iter()
+        .map(|&(name, _)| {
+            (
+                name,
+                trajectory_digest_of(&load(name), 42, 600, SIGNAL_NAMES.len()),
+            )
+        })
+        .collect();
+    let shown: Vec<String> = digests
+        .iter()
+        .map(|(n, d)| format!("(\"{n}\", {d:#018x})"))
+        .collect();
+    assert_eq!(digests, GOLDEN_TOUCH, "digests now: [{}]", shown.join(", "));
 }
