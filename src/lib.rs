@@ -10,6 +10,7 @@ pub mod machine_cli;
 pub mod progress;
 pub mod render;
 pub mod report;
+pub mod repro;
 pub mod scenarios;
 pub mod shaped_task;
 

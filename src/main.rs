@@ -63,6 +63,8 @@ enum Command {
     /// Play one episode of a task and save it: a GIF of the top-down view with the camera's image inset
     /// (`--out ep.gif`), or a PNG of the last frame (`--out ep.png`).
     Render(RenderArgs),
+    /// Regenerate a source paper's study: `robobo-lab repro seed000` (tables, tests and plots).
+    Repro(robobo_lab::repro::ReproArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -204,6 +206,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Render(args) => render(args)?,
+        Command::Repro(args) => robobo_lab::repro::run_cli(&args)?,
     }
     Ok(())
 }

@@ -1,0 +1,74 @@
+//! The `robobo-lab repro ...` arguments (kept here so the binary only names them).
+
+use std::path::PathBuf;
+
+use super::{ReproError, Seed000Options, run_seed000};
+
+/// `robobo-lab repro STUDY`: regenerate a source paper's tables and plots.
+#[derive(Debug, clap::Args)]
+pub struct ReproArgs {
+    /// Which study.
+    #[command(subcommand)]
+    pub study: ReproStudy,
+}
+
+/// The studies.
+#[derive(Debug, clap::Subcommand)]
+pub enum ReproStudy {
+    /// Seed 000: competing rewards combined in one state or split over two, learned by tabular policy
+    /// iteration under a fixed practice budget; tables, tests and plots into `--out`.
+    Seed000 {
+        /// Trials per reward design.
+        #[arg(long, default_value_t = 12)]
+        trials: usize,
+        /// The output directory.
+        #[arg(long, default_value = "runs/seed000")]
+        out: PathBuf,
+        /// Practice budget per trial, in seconds of robot time (the seed's 3 minutes).
+        #[arg(long, default_value_t = 180.0)]
+        budget: f64,
+        /// The study's seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where `tasks/grasp.ron` and `rewards/grasp/*.ron` are.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+    },
+}
+
+/// Runs the study `args` names and prints where its files are.
+pub fn run_cli(args: &ReproArgs) -> Result<(), ReproError> {
+    match &args.study {
+        ReproStudy::Seed000 {
+            trials,
+            out,
+            budget,
+            seed,
+            scenarios,
+        } => {
+            let options = Seed000Options {
+                trials: *trials,
+                budget_seconds: *budget,
+                out: out.clone(),
+                seed: *seed,
+                scenarios: scenarios.clone(),
+                ..Seed000Options::default()
+            };
+            let report = run_seed000(&options)?;
+            for d in &report.designs {
+                println!(
+                    "{:<24} mean {:.3} s  variance {:.4}  intact {}/{}  practice attempts {:.1}",
+                    d.design, d.mean, d.variance, d.successes, d.trials, d.mean_attempts
+                );
+            }
+            for c in &report.comparisons {
+                println!(
+                    "{} vs {}: t {:.3} (p {:.4}), F {:.3} (p {:.4})",
+                    c.a, c.b, c.t.statistic, c.t.p_value, c.f.statistic, c.f.p_value
+                );
+            }
+            println!("report: {}", out.join("seed000.md").display());
+        }
+    }
+    Ok(())
+}

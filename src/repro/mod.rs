@@ -1,0 +1,572 @@
+//! Reproductions of the source papers' studies. `robobo-lab repro seed000` runs [`run_seed000`].
+//!
+//! # Seed 000: competing rewards combined in one state or split over two
+//!
+//! Per design (the three machines of `scenarios/rewards/grasp/`) and trial, the tabular learner
+//! ([`agent::explore`] then [`agent::policy_iteration`]) practises the grasp task
+//! (`scenarios/tasks/grasp.ron`) with uniformly random actions for a fixed budget of robot time (the
+//! seed's 3 minutes), where every step costs its physical seconds plus the reward's computation time
+//! (the combined reward's two threshold tests cost more than one split phase's one: [`Seed000Options`]),
+//! so a costlier reward buys fewer practice attempts. Then an exploitation run: the greedy policy tries
+//! until the object is picked up intact (at most [`Seed000Options::exploitation_attempts`]); the trial's
+//! learned pick-up time is the robot time until then, failed attempts included. Per design: mean and
+//! variance; per pair: Welch's t test (99%) and the F test on the variances (98%), as the seed reports
+//! them. And the seed's complexity argument, measured ([`complexity`]).
+//!
+//! Outputs under `--out`: `trials.csv`, `summary.csv`, `tests.csv`, `complexity.csv`, `seed000.md`,
+//! `pickup_times.png`, `complexity.png`.
+
+mod cli;
+pub mod complexity;
+mod grasp_mdp;
+mod plots;
+pub mod stats;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use reward_fsm::Machine;
+use robobo_sim::{GraspOutcome, GraspTask};
+
+pub use self::cli::{ReproArgs, ReproStudy, run_cli};
+pub use self::grasp_mdp::{Attempt, GraspMdp, GraspMdpError, TracedStep, play};
+use crate::report::write_atomic;
+
+/// Why the study failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReproError {
+    /// The grasp task file.
+    #[error("{0}")]
+    Task(#[from] robobo_sim::GraspError),
+    /// A reward machine file, or binding one.
+    #[error("{0}")]
+    Machine(#[from] reward_fsm::Error),
+    /// A reward machine step.
+    #[error("reward machine: {0}")]
+    Step(#[from] reward_fsm::StepError),
+    /// The grasp MDP.
+    #[error("{0}")]
+    Grasp(#[from] GraspMdpError),
+    /// The learner.
+    #[error("tabular learner: {0}")]
+    Learner(#[from] agent::TabularError),
+    /// Writing an output.
+    #[error("{0}")]
+    Report(#[from] crate::report::ReportError),
+    /// Drawing a plot.
+    #[error("{path}: plot: {message}")]
+    Plot {
+        /// The plot file.
+        path: PathBuf,
+        /// plotters' or the encoder's message.
+        message: String,
+    },
+    /// Creating the output directory.
+    #[error("{path}: {cause}")]
+    Io {
+        /// The directory.
+        path: PathBuf,
+        /// What the operating system said.
+        cause: std::io::Error,
+    },
+    /// Invalid options.
+    #[error("{0}")]
+    Options(String),
+}
+
+/// One reward design: a machine file and the computation time its reward costs per step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    /// The design's name in tables (the file stem).
+    pub name: String,
+    /// The machine file, relative to the scenarios root.
+    pub machine: PathBuf,
+    /// Seconds of robot time one reward evaluation costs.
+    pub reward_seconds: f64,
+}
+
+/// The study's settings; `Default` is what `robobo-lab repro seed000` runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seed000Options {
+    /// Trials per design. Default 12 (the seed's).
+    pub trials: usize,
+    /// The output directory. Default `runs/seed000`.
+    pub out: PathBuf,
+    /// The scenarios root. Default `scenarios`.
+    pub scenarios: PathBuf,
+    /// The study's seed. Default 0.
+    pub seed: u64,
+    /// Practice budget per trial, in seconds of robot time. Default 180 (the seed's 3 minutes).
+    pub budget_seconds: f64,
+    /// The learner's discount. Default 0.95.
+    pub gamma: f64,
+    /// The designs. Default: combined (0.4 s per reward evaluation: two threshold tests), and the two
+    /// split designs (0.2 s: one test per phase). A model of the seed's NXT brick, where the combined
+    /// reward "takes slightly longer to compute".
+    pub designs: Vec<Design>,
+    /// Greedy attempts allowed in the exploitation run. Default 5.
+    pub exploitation_attempts: usize,
+    /// State counts N of the complexity measurement. Default [`complexity::DEFAULT_SIZES`].
+    pub complexity_sizes: Vec<usize>,
+    /// Timings per median in the complexity measurement. Default 15.
+    pub complexity_repeats: usize,
+}
+
+impl Default for Seed000Options {
+    fn default() -> Self {
+        let design = |name: &str, reward_seconds| Design {
+            name: name.to_string(),
+            machine: PathBuf::from(format!("rewards/grasp/{name}.ron")),
+            reward_seconds,
+        };
+        Seed000Options {
+            trials: 12,
+            out: PathBuf::from("runs/seed000"),
+            scenarios: PathBuf::from("scenarios"),
+            seed: 0,
+            budget_seconds: 180.0,
+            gamma: 0.95,
+            designs: vec![
+                design("combined", 0.4),
+                design("split_pickup_first", 0.2),
+                design("split_not_crushed_first", 0.2),
+            ],
+            exploitation_attempts: 5,
+            complexity_sizes: complexity::DEFAULT_SIZES.to_vec(),
+            complexity_repeats: 15,
+        }
+    }
+}
+
+/// One trial of one design.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialResult {
+    /// The design.
+    pub design: String,
+    /// The trial index.
+    pub trial: usize,
+    /// Practice attempts finished within the budget.
+    pub practice_attempts: u64,
+    /// Steps taken while practising.
+    pub practice_steps: u64,
+    /// States of the learner's model (grasp states x phases).
+    pub states: usize,
+    /// Policy evaluations until stable.
+    pub iterations: usize,
+    /// The learned pressure level.
+    pub pressure: usize,
+    /// The learned speed level (in the state the learned pressure leads to).
+    pub speed: Option<usize>,
+    /// How the first greedy attempt went.
+    pub first_outcome: Option<GraspOutcome>,
+    /// Greedy attempts until the object was up intact (or all of them).
+    pub exploitation_attempts: usize,
+    /// Whether the object was ever picked up intact.
+    pub succeeded: bool,
+    /// The learned pick-up time: robot seconds until the object was up intact, failed attempts
+    /// (close, lift and return) included; all attempts' time when none succeeded.
+    pub pickup_seconds: f64,
+}
+
+/// A design's figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSummary {
+    /// The design.
+    pub design: String,
+    /// Trials.
+    pub trials: usize,
+    /// Trials that picked the object up intact.
+    pub successes: usize,
+    /// Mean learned pick-up time (s).
+    pub mean: f64,
+    /// Its sample variance (s^2).
+    pub variance: f64,
+    /// Fastest trial (s).
+    pub min: f64,
+    /// Slowest trial (s).
+    pub max: f64,
+    /// Mean practice attempts per trial.
+    pub mean_attempts: f64,
+}
+
+/// The tests on one pair of designs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    /// The first design (the numerator of F).
+    pub a: String,
+    /// The second.
+    pub b: String,
+    /// Welch's t test of the means.
+    pub t: stats::TestResult,
+    /// The F test of the variances, `var(a) / var(b)`.
+    pub f: stats::TestResult,
+}
+
+/// Everything the study measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seed000Report {
+    /// Every trial.
+    pub trials: Vec<TrialResult>,
+    /// Per design.
+    pub designs: Vec<DesignSummary>,
+    /// Per pair of designs.
+    pub comparisons: Vec<Comparison>,
+    /// The complexity table.
+    pub complexity: Vec<complexity::ComplexityRow>,
+    /// The files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// The evaluation seeds' base: the exploitation attempts of trial t use `EVAL_SEED_BASE + 100 t + k`.
+pub const EVAL_SEED_BASE: u64 = 1_000_000;
+
+fn bad(message: String) -> ReproError {
+    ReproError::Options(message)
+}
+
+/// Runs one trial: practice, policy iteration, exploitation.
+pub fn run_trial(
+    task: &GraspTask,
+    machine: &Machine,
+    design: &Design,
+    options: &Seed000Options,
+    trial: usize,
+) -> Result<TrialResult, ReproError> {
+    let mut mdp = GraspMdp::new(task, machine, options.gamma, design.reward_seconds)?;
+    let learner_seed = options.seed.wrapping_mul(1_000_003).wrapping_add(trial as u64);
+    let practice = agent::explore(
+        &mut mdp,
+        agent::Budget::Cost(options.budget_seconds),
+        learner_seed,
+    )?;
+    let states = practice.model.num_states();
+    let policy = agent::policy_iteration(&practice.model, options.gamma, 10 * states + 10)?;
+    let mut spent = 0.0;
+    let mut first_outcome = None;
+    let (mut pressure, mut speed) = (0, None);
+    let mut attempts = 0;
+    let mut succeeded = false;
+    for k in 0..options.exploitation_attempts {
+        let seed = EVAL_SEED_BASE + 100 * trial as u64 + k as u64;
+        let attempt = play(&mut mdp, seed, |s| policy.action(s))?;
+        attempts += 1;
+        if k == 0 {
+            first_outcome = attempt.outcome;
+            pressure = attempt.pressure;
+            speed = attempt.speed;
+        }
+        if attempt.outcome == Some(GraspOutcome::Lifted) {
+            spent += attempt.pickup_seconds;
+            succeeded = true;
+            break;
+        }
+        spent += attempt.total_seconds;
+    }
+    Ok(TrialResult {
+        design: design.name.clone(),
+        trial,
+        practice_attempts: practice.episodes,
+        practice_steps: practice.steps,
+        states,
+        iterations: policy.iterations,
+        pressure,
+        speed,
+        first_outcome,
+        exploitation_attempts: attempts,
+        succeeded,
+        pickup_seconds: spent,
+    })
+}
+
+/// Runs the whole study and writes its files into `options.out`.
+pub fn run_seed000(options: &Seed000Options) -> Result<Seed000Report, ReproError> {
+    if options.trials < 2 {
+        return Err(bad(format!(
+            "--trials must be at least 2 for a variance (got {})",
+            options.trials
+        )));
+    }
+    if !(options.budget_seconds.is_finite() && options.budget_seconds > 0.0) {
+        return Err(bad(format!(
+            "the budget must be positive (got {})",
+            options.budget_seconds
+        )));
+    }
+    if options.exploitation_attempts == 0 || options.designs.is_empty() {
+        return Err(bad("at least one design and one exploitation attempt".into()));
+    }
+    let task = GraspTask::from_path(options.scenarios.join("tasks/grasp.ron"))?;
+    let machines = options
+        .designs
+        .iter()
+        .map(|d| Machine::from_path(options.scenarios.join(&d.machine)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut trials = Vec::new();
+    for (design, machine) in options.designs.iter().zip(&machines) {
+        for trial in 0..options.trials {
+            trials.push(run_trial(&task, machine, design, options, trial)?);
+        }
+    }
+    let designs: Vec<DesignSummary> = options
+        .designs
+        .iter()
+        .map(|d| summarise(&d.name, &trials))
+        .collect();
+    let times = |name: &str| -> Vec<f64> {
+        trials
+            .iter()
+            .filter(|t| t.design == name)
+            .map(|t| t.pickup_seconds)
+            .collect()
+    };
+    let mut comparisons = Vec::new();
+    for (i, a) in options.designs.iter().enumerate() {
+        for b in &options.designs[i + 1..] {
+            let (xa, xb) = (times(&a.name), times(&b.name));
+            comparisons.push(Comparison {
+                a: a.name.clone(),
+                b: b.name.clone(),
+                t: stats::welch_t(&xa, &xb),
+                f: stats::f_test(&xa, &xb),
+            });
+        }
+    }
+    let complexity = complexity::measure(
+        &task,
+        &machines[0],
+        &options.complexity_sizes,
+        options.complexity_repeats,
+    )?;
+    let mut report = Seed000Report {
+        trials,
+        designs,
+        comparisons,
+        complexity,
+        files: Vec::new(),
+    };
+    report.files = write_outputs(&options.out, &report, options)?;
+    Ok(report)
+}
+
+fn summarise(name: &str, trials: &[TrialResult]) -> DesignSummary {
+    let mine: Vec<&TrialResult> = trials.iter().filter(|t| t.design == name).collect();
+    let times: Vec<f64> = mine.iter().map(|t| t.pickup_seconds).collect();
+    DesignSummary {
+        design: name.to_string(),
+        trials: mine.len(),
+        successes: mine.iter().filter(|t| t.succeeded).count(),
+        mean: stats::mean(&times),
+        variance: stats::variance(&times),
+        min: times.iter().copied().fold(f64::INFINITY, f64::min),
+        max: times.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        mean_attempts: mine.iter().map(|t| t.practice_attempts as f64).sum::<f64>() / mine.len() as f64,
+    }
+}
+
+fn outcome_name(outcome: Option<GraspOutcome>) -> &'static str {
+    match outcome {
+        Some(GraspOutcome::Lifted) => "lifted",
+        Some(GraspOutcome::Dropped) => "dropped",
+        Some(GraspOutcome::Crushed) => "crushed",
+        None => "none",
+    }
+}
+
+fn write_outputs(
+    out: &Path,
+    report: &Seed000Report,
+    options: &Seed000Options,
+) -> Result<Vec<PathBuf>, ReproError> {
+    std::fs::create_dir_all(out).map_err(|cause| ReproError::Io {
+        path: out.to_path_buf(),
+        cause,
+    })?;
+    let mut files = Vec::new();
+    let mut write = |name: &str, text: String| -> Result<(), ReproError> {
+        let path = out.join(name);
+        write_atomic(&path, text.as_bytes())?;
+        files.push(path);
+        Ok(())
+    };
+    let mut csv = String::from(
+        "design,trial,practice_attempts,practice_steps,states,iterations,pressure,speed,first_outcome,exploitation_attempts,succeeded,pickup_seconds\n",
+    );
+    for t in &report.trials {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{},{},{},{:.4}",
+            t.design,
+            t.trial,
+            t.practice_attempts,
+            t.practice_steps,
+            t.states,
+            t.iterations,
+            t.pressure,
+            t.speed.map_or(String::new(), |s| s.to_string()),
+            outcome_name(t.first_outcome),
+            t.exploitation_attempts,
+            t.succeeded,
+            t.pickup_seconds
+        );
+    }
+    write("trials.csv", csv)?;
+    let mut csv = String::from(
+        "design,trials,successes,mean_seconds,variance,min_seconds,max_seconds,mean_practice_attempts\n",
+    );
+    for d in &report.designs {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.2}",
+            d.design, d.trials, d.successes, d.mean, d.variance, d.min, d.max, d.mean_attempts
+        );
+    }
+    write("summary.csv", csv)?;
+    let mut csv = String::from("a,b,t,t_df,t_p,means_differ_99,f,f_p,variances_differ_98\n");
+    for c in &report.comparisons {
+        let _ = writeln!(
+            csv,
+            "{},{},{:.4},{:.2},{:.4},{},{:.4},{:.4},{}",
+            c.a,
+            c.b,
+            c.t.statistic,
+            c.t.df1,
+            c.t.p_value,
+            c.t.significant(0.99),
+            c.f.statistic,
+            c.f.p_value,
+            c.f.significant(0.98)
+        );
+    }
+    write("tests.csv", csv)?;
+    let mut csv = String::from(
+        "n,solve_n_ns,solve_n1_ns,split_cost_ns,reward_once_ns,reward_n_visits_ns,reward_quadratic_ns,reward_cubic_ns\n",
+    );
+    for r in &report.complexity {
+        let _ = writeln!(
+            csv,
+            "{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1}",
+            r.n,
+            r.solve_n,
+            r.solve_n1,
+            r.split_cost,
+            r.reward_once,
+            r.reward_n_visits,
+            r.reward_quadratic,
+            r.reward_cubic
+        );
+    }
+    write("complexity.csv", csv)?;
+    write("seed000.md", markdown(report, options))?;
+    let pickup = out.join("pickup_times.png");
+    plots::pickup_times(&pickup, &report.trials, &options.designs)?;
+    files.push(pickup);
+    let complexity_png = out.join("complexity.png");
+    plots::complexity(&complexity_png, &report.complexity)?;
+    files.push(complexity_png);
+    Ok(files)
+}
+
+/// The Markdown report: the tables and the seed's figures beside them.
+pub fn markdown(report: &Seed000Report, options: &Seed000Options) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Seed 000: combined or split rewards\n");
+    let _ = writeln!(
+        md,
+        "{} trials per design, {} s of robot time to practise per trial, gamma {}, study seed {}.\n",
+        options.trials, options.budget_seconds, options.gamma, options.seed
+    );
+    let _ = writeln!(md, "## Learned pick-up time per design\n");
+    let _ = writeln!(
+        md,
+        "| design | reward s/step | trials | intact | mean (s) | variance (s^2) | min (s) | max (s) | practice attempts |"
+    );
+    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for (d, design) in report.designs.iter().zip(&options.designs) {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {:.3} | {:.4} | {:.3} | {:.3} | {:.1} |",
+            d.design,
+            design.reward_seconds,
+            d.trials,
+            d.successes,
+            d.mean,
+            d.variance,
+            d.min,
+            d.max,
+            d.mean_attempts
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n## Tests (seed: equal means at 99%; F = 4.6 and 25.3, variances differ at 98%)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| a | b | Welch t | p | means differ (99%) | F = var(a)/var(b) | p | variances differ (98%) |"
+    );
+    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- |");
+    for c in &report.comparisons {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.3} | {:.4} | {} | {:.3} | {:.4} | {} |",
+            c.a,
+            c.b,
+            c.t.statistic,
+            c.t.p_value,
+            if c.t.significant(0.99) { "yes" } else { "no" },
+            c.f.statistic,
+            c.f.p_value,
+            if c.f.significant(0.98) { "yes" } else { "no" }
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n## Complexity: the split's extra state against the combined reward's cost (ns)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| N | solve N | solve N+1 | split cost | reward x1 | reward x N visits | reward + N^2 | reward + N^3 |"
+    );
+    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- |");
+    for r in &report.complexity {
+        let _ = writeln!(
+            md,
+            "| {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |",
+            r.n,
+            r.solve_n,
+            r.solve_n1,
+            r.split_cost,
+            r.reward_once,
+            r.reward_n_visits,
+            r.reward_quadratic,
+            r.reward_cubic
+        );
+    }
+    let cheaper = |label: &str, cost: fn(&complexity::ComplexityRow) -> f64| {
+        let at = complexity::combined_cheaper_at(&report.complexity, cost);
+        let list: Vec<String> = at.iter().map(usize::to_string).collect();
+        format!(
+            "- {label}: the combined state is cheaper than the split at N = {}\n",
+            if list.is_empty() {
+                "(none measured)".to_string()
+            } else {
+                list.join(", ")
+            }
+        )
+    };
+    md.push_str("\nWhere a combined reward beats splitting its state (its cost per estimate below solve(N+1) - solve(N)):\n\n");
+    md.push_str(&cheaper("combined reward, one visit per estimate", |r| {
+        r.reward_once
+    }));
+    md.push_str(&cheaper("combined reward, N visits per estimate", |r| {
+        r.reward_n_visits
+    }));
+    md.push_str(&cheaper("a reward doing N^2 extra multiply-adds", |r| {
+        r.reward_quadratic
+    }));
+    md.push_str(&cheaper("a reward doing N^3 extra multiply-adds", |r| {
+        r.reward_cubic
+    }));
+    md.push_str("\nPlots: `pickup_times.png` (the seed's Figure 6), `complexity.png`.\n");
+    md
+}

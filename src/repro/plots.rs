@@ -1,0 +1,168 @@
+//! Seed 000's two plots: the learned pick-up time of every trial per design (the seed's Figure 6), and
+//! the complexity crossover (log-log). Drawn with plotters and the report's embedded font.
+
+use std::path::Path;
+
+use image::ImageEncoder;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::complexity::ComplexityRow;
+use super::{Design, ReproError, TrialResult};
+use crate::report::{FONT_FAMILY as FAMILY, ensure_font_registered, write_atomic};
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+type DrawResult = Result<(), Box<dyn std::error::Error>>;
+/// A cost read from a complexity row.
+type RowCost = fn(&ComplexityRow) -> f64;
+
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(214, 39, 40),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+fn render_png(
+    path: &Path,
+    (width, height): (u32, u32),
+    draw: impl FnOnce(&Area<'_>) -> DrawResult,
+) -> Result<(), ReproError> {
+    ensure_font_registered()?;
+    let plot_error = |message: String| ReproError::Plot {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        draw(&root).map_err(|e| plot_error(e.to_string()))?;
+        root.present().map_err(|e| plot_error(e.to_string()))?;
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| plot_error(e.to_string()))?;
+    write_atomic(path, &png)?;
+    Ok(())
+}
+
+/// The learned pick-up time per trial, one series of points per design.
+pub(super) fn pickup_times(
+    path: &Path,
+    trials: &[TrialResult],
+    designs: &[Design],
+) -> Result<(), ReproError> {
+    let n = trials.iter().map(|t| t.trial + 1).max().unwrap_or(1);
+    let top = trials.iter().map(|t| t.pickup_seconds).fold(1.0, f64::max) * 1.1;
+    render_png(path, (1000, 600), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption("Seed 000: time of the learned pick-up per trial", (FAMILY, 26))
+            .margin(16)
+            .margin_right(32)
+            .x_label_area_size(52)
+            .y_label_area_size(78)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..top)?;
+        chart
+            .configure_mesh()
+            .x_desc("trial")
+            .y_desc("pick-up time (s), failed attempts included")
+            .x_label_formatter(&|x| format!("{}", x.round() as i64 + 1))
+            .axis_desc_style((FAMILY, 18))
+            .label_style((FAMILY, 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (i, design) in designs.iter().enumerate() {
+            let c = COLOURS[i % COLOURS.len()];
+            let offset = (i as f64 - (designs.len() as f64 - 1.0) / 2.0) * 0.12;
+            let points: Vec<(f64, f64)> = trials
+                .iter()
+                .filter(|t| t.design == design.name)
+                .map(|t| (t.trial as f64 + offset, t.pickup_seconds))
+                .collect();
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 6, c.filled())))?
+                .label(design.name.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.5))
+            .label_font((FAMILY, 16))
+            .draw()?;
+        Ok(())
+    })
+}
+
+/// The split's extra cost `solve(N+1) - solve(N)` against the reward costs per estimate, log-log.
+pub(super) fn complexity(path: &Path, rows: &[ComplexityRow]) -> Result<(), ReproError> {
+    let positive = |v: f64| v.max(1.0);
+    let series: [(&str, RowCost); 5] = [
+        ("split: solve(N+1) - solve(N)", |r| r.split_cost),
+        ("combined reward, 1 visit", |r| r.reward_once),
+        ("combined reward, N visits", |r| r.reward_n_visits),
+        ("reward + N^2 work", |r| r.reward_quadratic),
+        ("reward + N^3 work", |r| r.reward_cubic),
+    ];
+    let x0 = rows
+        .iter()
+        .map(|r| r.n as f64)
+        .fold(f64::INFINITY, f64::min)
+        .min(1e9);
+    let x1 = rows.iter().map(|r| r.n as f64).fold(1.0, f64::max);
+    let y1 = rows
+        .iter()
+        .flat_map(|r| series.iter().map(move |(_, f)| positive(f(r))))
+        .fold(10.0, f64::max)
+        * 2.0;
+    render_png(path, (1000, 600), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption("Seed 000: one more state or a costlier reward?", (FAMILY, 26))
+            .margin(16)
+            .margin_right(32)
+            .x_label_area_size(52)
+            .y_label_area_size(90)
+            .build_cartesian_2d((x0.max(1.0)..x1 * 1.1).log_scale(), (1.0..y1).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("states N")
+            .y_desc("nanoseconds per sampling estimate")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .axis_desc_style((FAMILY, 18))
+            .label_style((FAMILY, 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (i, (label, f)) in series.iter().enumerate() {
+            let c = if i == 0 {
+                BLACK
+            } else {
+                COLOURS[(i - 1) % COLOURS.len()]
+            };
+            let width = if i == 0 { 4 } else { 2 };
+            chart
+                .draw_series(LineSeries::new(
+                    rows.iter().map(|r| (r.n as f64, positive(f(r)))),
+                    c.stroke_width(width),
+                ))?
+                .label(*label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(width)));
+            chart.draw_series(
+                rows.iter()
+                    .map(|r| Circle::new((r.n as f64, positive(f(r))), 4, c.filled())),
+            )?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.5))
+            .label_font((FAMILY, 16))
+            .draw()?;
+        Ok(())
+    })
+}
