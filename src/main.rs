@@ -69,12 +69,14 @@ enum Command {
 
 #[derive(Debug, clap::Args)]
 struct RenderArgs {
-    /// The task: a name under `scenarios/tasks/` or a path.
+    /// The task: a name under `scenarios/tasks/` or a path. Required with `--policy random`; a trained
+    /// run plays its own task.
     #[arg(long)]
-    task: String,
-    /// Who acts: `random` (uniform random actions from the seed).
+    task: Option<String>,
+    /// Who acts: `random` (uniform random actions from the seed), or a trained run's directory (its greedy
+    /// policy), e.g. `runs/quick/runs/push_home__state_machine__s0`.
     #[arg(long, default_value = "random")]
-    policy: RenderPolicy,
+    policy: String,
     /// The episode seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -90,11 +92,6 @@ struct RenderArgs {
     /// Where task names are looked up.
     #[arg(long, default_value = "scenarios")]
     scenarios: PathBuf,
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum RenderPolicy {
-    Random,
 }
 
 #[derive(Debug, clap::Args)]
@@ -213,11 +210,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let scenarios = Scenarios::new(&args.scenarios);
-    let task = scenarios.resolve(robobo_lab::scenarios::Kind::Task, &args.task)?;
+    let task = match &args.task {
+        Some(name) => Some(scenarios.resolve(robobo_lab::scenarios::Kind::Task, name)?),
+        None => None,
+    };
     let options = robobo_lab::render::RenderOptions {
         task,
-        policy: match args.policy {
-            RenderPolicy::Random => robobo_lab::render::Policy::Random,
+        policy: match args.policy.as_str() {
+            "random" => robobo_lab::render::Policy::Random,
+            dir => robobo_lab::render::Policy::Trained(PathBuf::from(dir)),
         },
         seed: args.seed,
         out: args.out,

@@ -3,24 +3,30 @@
 
 use std::path::{Path, PathBuf};
 
+use agent::Environment;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robobo_sim::{Env, GifRecorder, Task};
 
 use crate::error::{Error, Result};
+use crate::grid::{TrainedRun, load_trained};
 
 /// Who chooses the actions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Policy {
     /// Uniformly random actions from a ChaCha8 stream seeded with the episode seed.
     Random,
+    /// The greedy policy of a trained run: the run's directory (with `config.ron` and `checkpoint/`). The
+    /// episode is played in the task (and with the reward machine) the run was trained on.
+    Trained(PathBuf),
 }
 
 /// What to render.
 #[derive(Debug, Clone)]
 pub struct RenderOptions {
-    /// The task file.
-    pub task: PathBuf,
+    /// The task file; required for [`Policy::Random`]. For [`Policy::Trained`] the run's own task is
+    /// played, and a task given here must be that one.
+    pub task: Option<PathBuf>,
     /// The policy.
     pub policy: Policy,
     /// The episode seed (layout, start, noise and the random policy).
@@ -46,37 +52,115 @@ pub struct RenderSummary {
     pub primary: (f64, &'static str, &'static str),
 }
 
+/// The one who acts, and the world it acts in.
+enum Actor {
+    Random { env: Env, rng: ChaCha8Rng },
+    Trained(Box<TrainedRun>),
+}
+
+impl Actor {
+    fn new(options: &RenderOptions) -> Result<(Actor, Task)> {
+        match &options.policy {
+            Policy::Random => {
+                let path = options
+                    .task
+                    .as_ref()
+                    .ok_or_else(|| Error::Invalid("a random policy needs a task: give --task".to_string()))?;
+                let sim = |cause| Error::Sim {
+                    context: path.display().to_string(),
+                    cause,
+                };
+                let task = Task::from_path(path).map_err(sim)?;
+                let mut env = Env::new(&task).map_err(sim)?;
+                env.reset(options.seed);
+                let rng = ChaCha8Rng::seed_from_u64(options.seed);
+                Ok((Actor::Random { env, rng }, task))
+            }
+            Policy::Trained(dir) => {
+                let mut run = load_trained(dir)?;
+                if let Some(path) = &options.task {
+                    let given = Task::from_path(path).map_err(|cause| Error::Sim {
+                        context: path.display().to_string(),
+                        cause,
+                    })?;
+                    if given.name != run.task.name {
+                        return Err(Error::Invalid(format!(
+                            "{} was trained on task {:?}, not {:?}: leave out --task to play its own",
+                            dir.display(),
+                            run.task.name,
+                            given.name
+                        )));
+                    }
+                }
+                run.env
+                    .reset(options.seed)
+                    .map_err(|e| Error::Invalid(format!("{}: {e}", dir.display())))?;
+                let task = run.task.clone();
+                Ok((Actor::Trained(Box::new(run)), task))
+            }
+        }
+    }
+
+    fn sim(&self) -> &Env {
+        match self {
+            Actor::Random { env, .. } => env,
+            Actor::Trained(run) => run.env.sim(),
+        }
+    }
+
+    /// One step; returns (terminated, done).
+    fn step(&mut self) -> Result<(bool, bool)> {
+        match self {
+            Actor::Random { env, rng } => {
+                let action = rng.random_range(0..env.num_actions());
+                let result = env.step(action).map_err(|cause| Error::Sim {
+                    context: "render".into(),
+                    cause,
+                })?;
+                Ok((result.terminated, result.done()))
+            }
+            Actor::Trained(run) => {
+                let action = run
+                    .dqn
+                    .act_greedy(run.env.observation())
+                    .map_err(|cause| Error::Agent {
+                        context: run.config.id.clone(),
+                        cause,
+                    })?;
+                let step = run
+                    .env
+                    .step(action)
+                    .map_err(|e| Error::Invalid(format!("{}: {e}", run.config.id)))?;
+                Ok((step.terminated, step.terminated || step.truncated))
+            }
+        }
+    }
+}
+
 /// Plays the episode and writes the picture.
 pub fn render_episode(options: &RenderOptions) -> Result<RenderSummary> {
-    let context = || options.task.display().to_string();
+    let (mut actor, task) = Actor::new(options)?;
     let sim = |cause| Error::Sim {
-        context: context(),
+        context: options.out.display().to_string(),
         cause,
     };
-    let task = Task::from_path(&options.task).map_err(sim)?;
-    let mut env = Env::new(&task).map_err(sim)?;
-    env.reset(options.seed);
-    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let gif = is_gif(&options.out);
     // One frame per agent step (0.3 s by default), shown at that duration: the GIF plays in real time.
     let frame_ms = (task.physics.action_duration * 1000.0).round() as u32;
     let mut recorder = GifRecorder::new(options.size, frame_ms);
     if gif {
-        recorder.record(&env);
+        recorder.record(actor.sim());
     }
     let mut steps = 0;
     let mut terminated = false;
     while steps < options.max_steps {
-        let action = match options.policy {
-            Policy::Random => rng.random_range(0..env.num_actions()),
-        };
-        let result = env.step(action).map_err(sim)?;
+        let (ended_by_task, done) = actor.step()?;
         steps += 1;
         if gif {
-            recorder.record(&env);
+            recorder.record(actor.sim());
         }
-        if result.done() {
-            terminated = result.terminated;
+        if done {
+            terminated = ended_by_task;
             break;
         }
     }
@@ -84,7 +168,8 @@ pub fn render_episode(options: &RenderOptions) -> Result<RenderSummary> {
         recorder.save(&options.out).map_err(sim)?;
         recorder.frames().len()
     } else {
-        robobo_sim::save_png(&robobo_sim::render_frame(&env, options.size), &options.out).map_err(sim)?;
+        robobo_sim::save_png(&robobo_sim::render_frame(actor.sim(), options.size), &options.out)
+            .map_err(sim)?;
         1
     };
     let (name, unit) = task.kind.primary_metric();
@@ -92,7 +177,7 @@ pub fn render_episode(options: &RenderOptions) -> Result<RenderSummary> {
         steps,
         frames,
         terminated,
-        primary: (env.episode_metrics().primary, name, unit),
+        primary: (actor.sim().episode_metrics().primary, name, unit),
     })
 }
 
@@ -106,7 +191,7 @@ mod tests {
 
     fn options(out: PathBuf) -> RenderOptions {
         RenderOptions {
-            task: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/tasks/push_home.ron"),
+            task: Some(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/tasks/push_home.ron")),
             policy: Policy::Random,
             seed: 3,
             out,
