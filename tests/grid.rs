@@ -188,6 +188,46 @@ fn a_tiny_grid_writes_every_output_file() {
         references >= 4 + 12,
         "report.html shows the plots and the GIFs ({references} references)"
     );
+    // One checkpoint: `eval` plays it greedily, `render` films it in the task it was trained on.
+    let run = out.join("runs").join("push_home__state_machine__s0");
+    let eval = lab()
+        .args(["eval", "--episodes", "3"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&eval.stdout);
+    assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
+    assert_eq!(stdout.matches("  seed ").count(), 3, "{stdout}");
+    assert!(stdout.contains("mean delivered "), "{stdout}");
+    let gif = temp.path().join("trained.gif");
+    let render = lab()
+        .args(["render", "--size", "96", "--policy"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&gif)
+        .output()
+        .unwrap();
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    let decoder =
+        image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(&gif).unwrap()))
+            .unwrap();
+    let frames = image::AnimationDecoder::into_frames(decoder)
+        .collect_frames()
+        .unwrap();
+    assert!(frames.len() >= 2 && frames[0].buffer().width() == 96);
+    let wrong = lab()
+        .args(["render", "--task", "avoid", "--policy"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&gif)
+        .output()
+        .unwrap();
+    assert_eq!(wrong.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("was trained on task \"push_home\""));
 }
 
 /// Everything of a run's results that does not depend on the machine's speed: `result.json` without
