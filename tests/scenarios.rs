@@ -22,8 +22,10 @@ fn files(kind: Kind) -> Vec<PathBuf> {
 
 #[test]
 fn every_reward_machine_binds_to_every_task_and_pays_finite_rewards() {
+    // Seed 000's grasp task is not an arena: its own loader, and its own machines (the next test).
     let tasks: Vec<robobo_sim::Task> = files(Kind::Task)
         .iter()
+        .filter(|p| !p.ends_with("grasp.ron"))
         .map(|p| robobo_sim::Task::from_path(p).unwrap())
         .collect();
     let machines: Vec<reward_fsm::Machine> = files(Kind::Reward)
@@ -69,6 +71,49 @@ fn every_reward_machine_binds_to_every_task_and_pays_finite_rewards() {
                     assert_eq!(hot.iter().sum::<f32>(), 1.0, "one-hot phase {hot:?}");
                 }
             }
+        }
+    }
+}
+
+#[test]
+fn every_grasp_machine_binds_to_the_grasp_task_and_pays_finite_rewards() {
+    let task = robobo_sim::GraspTask::from_path(scenarios().resolve(Kind::Task, "grasp").unwrap()).unwrap();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/rewards/grasp");
+    let mut machines: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+        .collect();
+    machines.sort();
+    assert_eq!(machines.len(), 3, "combined and the two split designs");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for path in machines {
+        let machine = reward_fsm::Machine::from_path(&path).unwrap();
+        assert!(
+            machine.warnings().is_empty(),
+            "{}: {:?}",
+            machine.origin(),
+            machine.warnings()
+        );
+        let mut mdp = robobo_lab::repro::GraspMdp::new(&task, &machine, 0.95, 0.0).unwrap();
+        for episode in 0..20 {
+            agent::FiniteMdp::reset(&mut mdp, episode).unwrap();
+            let mut done = false;
+            for _ in 0..3 {
+                let action = rng.random_range(0..agent::FiniteMdp::num_actions(&mdp));
+                let step = agent::FiniteMdp::step(&mut mdp, action).unwrap();
+                assert!(
+                    step.reward.is_finite() && step.cost > 0.0,
+                    "{}: {step:?}",
+                    path.display()
+                );
+                assert!(step.done || step.state < agent::FiniteMdp::num_states(&mdp));
+                if step.done {
+                    done = true;
+                    break;
+                }
+            }
+            assert!(done, "{}: an attempt is at most three steps", path.display());
         }
     }
 }

@@ -3,3 +3,4 @@
 mod grid;
 mod report;
 mod scenarios;
+mod seed000;
