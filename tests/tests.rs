@@ -4,3 +4,4 @@ mod grid;
 mod report;
 mod scenarios;
 mod seed000;
+mod seed001;

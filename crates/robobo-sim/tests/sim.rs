@@ -760,9 +760,10 @@ fn the_touch_signals_are_appended_after_the_original_table() {
 
 #[test]
 fn driving_straight_at_the_block_touches_it_with_the_front_on_the_second_step() {
-    // The block's near face is 0.3 - 0.03 to 0.3 - 0.0375 m ahead (its turn is within +-0.3 rad), the
-    // prong tips 0.113 m: a gap of 0.150-0.157 m. Full speed moves 0.12 m a step: no contact after the
-    // first step (tips at 0.233 m), contact during the second.
+    // The block's near face is 0.3 - 0.03 to 0.3 - 0.0375 m ahead (its turn is within +-0.3 rad). The
+    // 6 cm block fits the 9 cm mouth, so the body's front face (0.053 m) meets it first: a gap of
+    // 0.210-0.217 m. Full speed moves 0.12 m a step: no contact after the first step, contact during
+    // the second.
     for kind in ["TouchAny", "TouchFront"] {
         let mut env = Env::new(&touch_scene(kind)).unwrap();
         for seed in 0..5 {
