@@ -27,6 +27,10 @@ pub enum ReproStudy {
         /// Practice budget per trial, in seconds of robot time (the seed's 3 minutes).
         #[arg(long, default_value_t = 180.0)]
         budget: f64,
+        /// Seconds of robot time one evaluation of the combined reward costs (the split phases' cost
+        /// 0.2 s); set it to 0.2 to remove the cost difference and keep only the reward's shape.
+        #[arg(long, default_value_t = 0.4)]
+        combined_reward_seconds: f64,
         /// The study's seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -43,10 +47,16 @@ pub fn run_cli(args: &ReproArgs) -> Result<(), ReproError> {
             trials,
             out,
             budget,
+            combined_reward_seconds,
             seed,
             scenarios,
         } => {
+            let mut designs = Seed000Options::default().designs;
+            if let Some(combined) = designs.iter_mut().find(|d| d.name == "combined") {
+                combined.reward_seconds = *combined_reward_seconds;
+            }
             let options = Seed000Options {
+                designs,
                 trials: *trials,
                 budget_seconds: *budget,
                 out: out.clone(),
