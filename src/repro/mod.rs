@@ -20,6 +20,7 @@ mod cli;
 pub mod complexity;
 mod grasp_mdp;
 mod plots;
+pub mod seed001;
 pub mod stats;
 
 use std::fmt::Write as _;
@@ -72,6 +73,9 @@ pub enum ReproError {
     /// Invalid options.
     #[error("{0}")]
     Options(String),
+    /// Seed 001's study.
+    #[error("{0}")]
+    Seed001(#[from] seed001::Seed001Error),
 }
 
 /// One reward design: a machine file and the computation time its reward costs per step.
@@ -108,7 +112,7 @@ pub struct Seed000Options {
     pub exploitation_attempts: usize,
     /// State counts N of the complexity measurement. Default [`complexity::DEFAULT_SIZES`].
     pub complexity_sizes: Vec<usize>,
-    /// Timings per median in the complexity measurement. Default 15.
+    /// Timings per median in the complexity measurement. Default 31.
     pub complexity_repeats: usize,
 }
 
@@ -133,7 +137,7 @@ impl Default for Seed000Options {
             ],
             exploitation_attempts: 5,
             complexity_sizes: complexity::DEFAULT_SIZES.to_vec(),
-            complexity_repeats: 15,
+            complexity_repeats: 31,
         }
     }
 }
