@@ -38,11 +38,15 @@ pub enum ReproStudy {
         #[arg(long, default_value = "scenarios")]
         scenarios: PathBuf,
     },
+    /// Seed 001: touching the block with any part or with the front only, a DQN per seed, with and
+    /// without the stagnation penalty; episodes to 90% / 80% accuracy, table and plot into `--out`.
+    Seed001(super::seed001::Seed001Args),
 }
 
 /// Runs the study `args` names and prints where its files are.
 pub fn run_cli(args: &ReproArgs) -> Result<(), ReproError> {
     match &args.study {
+        ReproStudy::Seed001(a) => super::seed001::run_cli(a)?,
         ReproStudy::Seed000 {
             trials,
             out,

@@ -1,0 +1,643 @@
+//! Seed 001: touching the object, with any part or with the front only, learned by a DQN.
+//!
+//! Per cell (a touch task and one of seed 001's reward machines, with or without the stagnation
+//! penalty) and seed, a DQN ([`agent::Dqn::run_episode`] on a [`ShapedTask`]) trains for a fixed number
+//! of episodes; every episode's success (the task metric, which no reward decides) is recorded.
+//! Accuracy is the success rate over the last 100 episodes, as the seed's; a run reaches its goal at
+//! the first episode N >= 100 whose last 100 episodes reach the target (90% for touch_any, 80% for
+//! touch_front, the seed's). Runs are spread over a rayon pool, one thread per run; every number
+//! follows from the seeds, whatever the thread count.
+//!
+//! Outputs under `--out`: `episodes.csv` (every episode of every run), `summary.csv`, `seed001.md`
+//! (the table beside the seed's figures) and `accuracy.png` (accuracy against episodes, the mean over
+//! seeds per cell).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use agent::{Dqn, DqnConfig};
+use image::ImageEncoder;
+use plotters::prelude::*;
+use reward_fsm::Machine;
+use robobo_sim::Task;
+
+use crate::grid::episode_seed;
+use crate::report::{FONT_FAMILY, ensure_font_registered, write_atomic};
+use crate::shaped_task::ShapedTask;
+
+/// The accuracy window (episodes), the seed's "minimum of 100 runs".
+pub const WINDOW: usize = 100;
+
+/// Why the study failed.
+#[derive(Debug, thiserror::Error)]
+pub enum Seed001Error {
+    /// A task file.
+    #[error("{0}")]
+    Task(#[from] robobo_sim::SimError),
+    /// A reward machine file.
+    #[error("{0}")]
+    Machine(#[from] reward_fsm::Error),
+    /// The agent settings.
+    #[error("{0}")]
+    Agent(#[from] agent::Error),
+    /// Composing a task with a machine.
+    #[error("{0}")]
+    Runner(#[from] crate::Error),
+    /// Writing an output.
+    #[error("{0}")]
+    Report(#[from] crate::report::ReportError),
+    /// Drawing the plot.
+    #[error("{path}: plot: {message}")]
+    Plot {
+        /// The plot file.
+        path: PathBuf,
+        /// plotters' or the encoder's message.
+        message: String,
+    },
+    /// Creating the output directory or the worker pool.
+    #[error("{context}: {message}")]
+    Io {
+        /// What was being done.
+        context: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// Invalid options.
+    #[error("{0}")]
+    Options(String),
+}
+
+/// One cell of the study: a task, a reward machine and the accuracy to reach.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    /// The task file's stem under `tasks/`.
+    pub task: String,
+    /// The machine file's stem under `rewards/seed001/`.
+    pub reward: String,
+    /// The accuracy to reach (0..1).
+    pub target: f64,
+}
+
+/// The study's settings; `Default` is what `robobo-lab repro seed001` runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seed001Options {
+    /// Seeds per cell. Default 10.
+    pub seeds: u64,
+    /// Training episodes per run. Default 600.
+    pub episodes: usize,
+    /// Worker threads (one run each). Default 2.
+    pub jobs: usize,
+    /// The agent settings file, relative to the scenarios root. Default `agents/seed001.ron`.
+    pub agent: PathBuf,
+    /// The scenarios root. Default `scenarios`.
+    pub scenarios: PathBuf,
+    /// The output directory. Default `runs/seed001`.
+    pub out: PathBuf,
+    /// The cells. Default: touch_any and touch_front, each with its machine with and without the
+    /// stagnation penalty.
+    pub cells: Vec<Cell>,
+}
+
+impl Default for Seed001Options {
+    fn default() -> Self {
+        let cell = |task: &str, reward: &str, target| Cell {
+            task: task.into(),
+            reward: reward.into(),
+            target,
+        };
+        Seed001Options {
+            seeds: 10,
+            episodes: 600,
+            jobs: 2,
+            agent: PathBuf::from("agents/seed001.ron"),
+            scenarios: PathBuf::from("scenarios"),
+            out: PathBuf::from("runs/seed001"),
+            cells: vec![
+                cell("touch_any", "touch_any_no_stagnation", 0.9),
+                cell("touch_any", "touch_any", 0.9),
+                cell("touch_front", "touch_front_no_stagnation", 0.8),
+                cell("touch_front", "touch_front", 0.8),
+            ],
+        }
+    }
+}
+
+/// One training run's record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecord {
+    /// The cell's index in the options.
+    pub cell: usize,
+    /// The run's seed.
+    pub seed: u64,
+    /// Per episode: success, return, steps.
+    pub episodes: Vec<EpisodeRecord>,
+    /// The first episode (1-based) whose last [`WINDOW`] episodes reach the cell's target.
+    pub reached: Option<usize>,
+    /// Wall time of the run (s).
+    pub seconds: f64,
+}
+
+/// One training episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeRecord {
+    /// Whether the task succeeded.
+    pub success: bool,
+    /// The shaped return.
+    pub episode_return: f64,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+/// A cell's figures over its seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellSummary {
+    /// The cell.
+    pub cell: Cell,
+    /// Runs.
+    pub runs: usize,
+    /// Runs that reached the target within the episodes.
+    pub reached: usize,
+    /// Median episodes to the target over the runs that reached it.
+    pub median_episodes: Option<f64>,
+    /// Fewest and most episodes to the target over those runs.
+    pub range: Option<(usize, usize)>,
+    /// Mean accuracy over the last [`WINDOW`] episodes at the end of training.
+    pub final_accuracy: f64,
+}
+
+/// Everything the study measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seed001Report {
+    /// Every run, in cell then seed order.
+    pub runs: Vec<RunRecord>,
+    /// Per cell.
+    pub cells: Vec<CellSummary>,
+    /// The files written.
+    pub files: Vec<PathBuf>,
+    /// Wall time of the whole study (s).
+    pub seconds: f64,
+}
+
+/// The first episode `n` (1-based, `n >= window`) whose last `window` successes reach `target`.
+pub fn episodes_to_reach(successes: &[bool], window: usize, target: f64) -> Option<usize> {
+    if window == 0 || successes.len() < window {
+        return None;
+    }
+    let mut count = successes[..window].iter().filter(|&&s| s).count();
+    // Compare counts, not ratios, so 90 of 100 is exactly 90%.
+    let needed = (target * window as f64 - 1e-9).ceil() as usize;
+    if count >= needed {
+        return Some(window);
+    }
+    for n in window..successes.len() {
+        count += usize::from(successes[n]);
+        count -= usize::from(successes[n - window]);
+        if count >= needed {
+            return Some(n + 1);
+        }
+    }
+    None
+}
+
+/// The accuracy after each episode: the success rate over the last `window` episodes (over all of them
+/// while fewer than `window` have run).
+pub fn rolling_accuracy(successes: &[bool], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(successes.len());
+    let mut count = 0usize;
+    for (i, &s) in successes.iter().enumerate() {
+        count += usize::from(s);
+        if i >= window {
+            count -= usize::from(successes[i - window]);
+        }
+        out.push(count as f64 / (i + 1).min(window.max(1)) as f64);
+    }
+    out
+}
+
+/// Trains one run: `episodes` episodes of `machine` on `task`, the agent seeded `seed`.
+pub fn train_run(
+    task: &Task,
+    machine: &Machine,
+    config: &DqnConfig,
+    seed: u64,
+    episodes: usize,
+) -> Result<Vec<EpisodeRecord>, Seed001Error> {
+    let mut env = ShapedTask::new(task, machine, config.gamma, false)?;
+    let mut dqn = Dqn::new(
+        agent::Environment::observation_len(&env),
+        agent::Environment::num_actions(&env),
+        config,
+        seed,
+    )?;
+    let mut records = Vec::with_capacity(episodes);
+    for episode in 0..episodes {
+        let report = dqn.run_episode(&mut env, episode_seed(seed, episode as u32))?;
+        records.push(EpisodeRecord {
+            success: env.metrics().primary > 0.5,
+            episode_return: report.episode_return,
+            steps: report.steps,
+        });
+    }
+    Ok(records)
+}
+
+fn bad(message: String) -> Seed001Error {
+    Seed001Error::Options(message)
+}
+
+/// Runs the whole study and writes its files into `options.out`.
+pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Error> {
+    if options.seeds == 0 || options.cells.is_empty() {
+        return Err(bad("at least one seed and one cell".into()));
+    }
+    if options.episodes < WINDOW {
+        return Err(bad(format!(
+            "--episodes must be at least the accuracy window, {WINDOW} (got {})",
+            options.episodes
+        )));
+    }
+    let started = std::time::Instant::now();
+    let config = DqnConfig::from_path(options.scenarios.join(&options.agent))?;
+    let mut loaded = Vec::new();
+    for cell in &options.cells {
+        let task = Task::from_path(options.scenarios.join(format!("tasks/{}.ron", cell.task)))?;
+        let machine = Machine::from_path(
+            options
+                .scenarios
+                .join(format!("rewards/seed001/{}.ron", cell.reward)),
+        )?;
+        // Bind once here so a mismatch is reported before any thread starts.
+        ShapedTask::new(&task, &machine, config.gamma, false)?;
+        loaded.push((task, machine));
+    }
+    let jobs: Vec<(usize, u64)> = (0..options.cells.len())
+        .flat_map(|c| (0..options.seeds).map(move |s| (c, s)))
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build()
+        .map_err(|e| Seed001Error::Io {
+            context: format!("starting {} worker threads", options.jobs),
+            message: e.to_string(),
+        })?;
+    let results: Mutex<Vec<Result<RunRecord, Seed001Error>>> = Mutex::new(Vec::new());
+    pool.scope(|scope| {
+        for &(cell, seed) in &jobs {
+            let (results, loaded, config) = (&results, &loaded, &config);
+            let target = options.cells[cell].target;
+            scope.spawn(move |_| {
+                let t0 = std::time::Instant::now();
+                let (task, machine) = &loaded[cell];
+                let outcome = train_run(task, machine, config, seed, options.episodes).map(|episodes| {
+                    let successes: Vec<bool> = episodes.iter().map(|e| e.success).collect();
+                    RunRecord {
+                        cell,
+                        seed,
+                        reached: episodes_to_reach(&successes, WINDOW, target),
+                        episodes,
+                        seconds: t0.elapsed().as_secs_f64(),
+                    }
+                });
+                if let Ok(mut all) = results.lock() {
+                    all.push(outcome);
+                }
+            });
+        }
+    });
+    let mut runs = results
+        .into_inner()
+        .map_err(|_| bad("a worker thread panicked".into()))?
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
+    runs.sort_by_key(|r| (r.cell, r.seed));
+    let cells = (0..options.cells.len())
+        .map(|c| summarise(&options.cells[c], c, &runs))
+        .collect();
+    let mut report = Seed001Report {
+        runs,
+        cells,
+        files: Vec::new(),
+        seconds: 0.0,
+    };
+    report.seconds = started.elapsed().as_secs_f64();
+    report.files = write_outputs(options, &report)?;
+    Ok(report)
+}
+
+fn summarise(cell: &Cell, index: usize, runs: &[RunRecord]) -> CellSummary {
+    let mine: Vec<&RunRecord> = runs.iter().filter(|r| r.cell == index).collect();
+    let mut reached: Vec<usize> = mine.iter().filter_map(|r| r.reached).collect();
+    reached.sort_unstable();
+    let median_episodes = (!reached.is_empty()).then(|| {
+        let n = reached.len();
+        if n % 2 == 1 {
+            reached[n / 2] as f64
+        } else {
+            (reached[n / 2 - 1] + reached[n / 2]) as f64 / 2.0
+        }
+    });
+    let final_accuracy = mine
+        .iter()
+        .map(|r| {
+            let tail = &r.episodes[r.episodes.len().saturating_sub(WINDOW)..];
+            tail.iter().filter(|e| e.success).count() as f64 / tail.len().max(1) as f64
+        })
+        .sum::<f64>()
+        / mine.len().max(1) as f64;
+    CellSummary {
+        cell: cell.clone(),
+        runs: mine.len(),
+        reached: reached.len(),
+        median_episodes,
+        range: reached.first().zip(reached.last()).map(|(&a, &b)| (a, b)),
+        final_accuracy,
+    }
+}
+
+/// The seed's figure for a cell: (episodes, accuracy, with or without the stagnation penalty).
+fn seed_figure(cell: &Cell) -> &'static str {
+    match (cell.task.as_str(), cell.reward.ends_with("_no_stagnation")) {
+        ("touch_any", true) => "812 (any part, 90%, no stagnation penalty)",
+        ("touch_front", false) => "123 (gripper, 80%, stagnation penalty)",
+        _ => "-",
+    }
+}
+
+fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec<PathBuf>, Seed001Error> {
+    let out = &options.out;
+    std::fs::create_dir_all(out).map_err(|e| Seed001Error::Io {
+        context: out.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let mut files = Vec::new();
+    let mut write = |name: &str, text: String| -> Result<(), Seed001Error> {
+        let path = out.join(name);
+        write_atomic(&path, text.as_bytes())?;
+        files.push(path);
+        Ok(())
+    };
+    let mut csv = String::from("task,reward,seed,episode,success,return,steps,accuracy\n");
+    for run in &report.runs {
+        let cell = &options.cells[run.cell];
+        let successes: Vec<bool> = run.episodes.iter().map(|e| e.success).collect();
+        let accuracy = rolling_accuracy(&successes, WINDOW);
+        for (i, e) in run.episodes.iter().enumerate() {
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{},{:.4},{},{:.2}",
+                cell.task,
+                cell.reward,
+                run.seed,
+                i + 1,
+                u8::from(e.success),
+                e.episode_return,
+                e.steps,
+                accuracy[i]
+            );
+        }
+    }
+    write("episodes.csv", csv)?;
+    let mut csv = String::from(
+        "task,reward,target,runs,reached,median_episodes,min_episodes,max_episodes,final_accuracy\n",
+    );
+    for c in &report.cells {
+        let (lo, hi) = c.range.map_or((String::new(), String::new()), |(a, b)| {
+            (a.to_string(), b.to_string())
+        });
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{:.3}",
+            c.cell.task,
+            c.cell.reward,
+            c.cell.target,
+            c.runs,
+            c.reached,
+            c.median_episodes.map_or(String::new(), |m| format!("{m:.1}")),
+            lo,
+            hi,
+            c.final_accuracy
+        );
+    }
+    write("summary.csv", csv)?;
+    write("seed001.md", markdown(options, report))?;
+    let plot = out.join("accuracy.png");
+    plot_accuracy(&plot, options, report)?;
+    files.push(plot);
+    Ok(files)
+}
+
+/// The Markdown table, beside the seed's figures.
+pub fn markdown(options: &Seed001Options, report: &Seed001Report) -> String {
+    let mut md = String::from("# Seed 001: touching the object\n\n");
+    let _ = writeln!(
+        md,
+        "{} seeds per cell, {} training episodes per run, agent `{}`; accuracy = successes in the last {WINDOW} episodes. {:.0} s wall time on {} threads.\n",
+        options.seeds,
+        options.episodes,
+        options.agent.display(),
+        report.seconds,
+        options.jobs
+    );
+    md.push_str("| task | reward | target | runs reaching it | median episodes to target | range | final accuracy | seed |\n");
+    md.push_str("| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for c in &report.cells {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.0}% | {}/{} | {} | {} | {:.1}% | {} |",
+            c.cell.task,
+            c.cell.reward,
+            c.cell.target * 100.0,
+            c.reached,
+            c.runs,
+            c.median_episodes
+                .map_or("not reached".into(), |m| format!("{m:.0}")),
+            c.range.map_or("-".into(), |(a, b)| format!("{a}-{b}")),
+            c.final_accuracy * 100.0,
+            seed_figure(&c.cell)
+        );
+    }
+    md.push_str(
+        "\nThe median is over the runs that reached the target; runs that did not are counted in the \
+         \"runs reaching it\" column. Plot: `accuracy.png`.\n",
+    );
+    md
+}
+
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(214, 39, 40),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+fn plot_accuracy(path: &Path, options: &Seed001Options, report: &Seed001Report) -> Result<(), Seed001Error> {
+    ensure_font_registered()?;
+    let plot_error = |message: String| Seed001Error::Plot {
+        path: path.to_path_buf(),
+        message,
+    };
+    let (width, height) = (1000u32, 600u32);
+    let episodes = options.episodes;
+    // The mean over seeds of each cell's rolling accuracy.
+    let curves: Vec<Vec<(f64, f64)>> = (0..options.cells.len())
+        .map(|c| {
+            let runs: Vec<Vec<f64>> = report
+                .runs
+                .iter()
+                .filter(|r| r.cell == c)
+                .map(|r| rolling_accuracy(&r.episodes.iter().map(|e| e.success).collect::<Vec<_>>(), WINDOW))
+                .collect();
+            (0..episodes)
+                .map(|i| {
+                    let mean = runs.iter().map(|a| a[i]).sum::<f64>() / runs.len().max(1) as f64;
+                    ((i + 1) as f64, mean * 100.0)
+                })
+                .collect()
+        })
+        .collect();
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        let draw = || -> Result<(), Box<dyn std::error::Error>> {
+            root.fill(&WHITE)?;
+            let mut chart = ChartBuilder::on(&root)
+                .caption(
+                    format!(
+                        "Seed 001: accuracy over the last {WINDOW} episodes (mean of {} seeds)",
+                        options.seeds
+                    ),
+                    (FONT_FAMILY, 24),
+                )
+                .margin(16)
+                .margin_right(32)
+                .x_label_area_size(52)
+                .y_label_area_size(64)
+                .build_cartesian_2d(0.0..episodes as f64, 0.0..100.0)?;
+            chart
+                .configure_mesh()
+                .x_desc("training episode")
+                .y_desc("accuracy (%)")
+                .x_label_formatter(&|x: &f64| format!("{}", x.round() as i64))
+                .y_label_formatter(&|y: &f64| format!("{}", y.round() as i64))
+                .axis_desc_style((FONT_FAMILY, 18))
+                .label_style((FONT_FAMILY, 15))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()?;
+            for (c, cell) in options.cells.iter().enumerate() {
+                let colour = COLOURS[c % COLOURS.len()];
+                chart
+                    .draw_series(LineSeries::new(curves[c].iter().copied(), colour.stroke_width(2)))?
+                    .label(format!("{} / {}", cell.task, cell.reward))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                    });
+                let target = cell.target * 100.0;
+                chart.draw_series(LineSeries::new(
+                    [(0.0, target), (episodes as f64, target)],
+                    colour.mix(0.35).stroke_width(1),
+                ))?;
+            }
+            chart
+                .configure_series_labels()
+                .label_font((FONT_FAMILY, 15))
+                .position(SeriesLabelPosition::LowerRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+            root.present()?;
+            Ok(())
+        };
+        draw().map_err(|e| plot_error(e.to_string()))?;
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| plot_error(e.to_string()))?;
+    write_atomic(path, &png)?;
+    Ok(())
+}
+
+/// `robobo-lab repro seed001` options.
+#[derive(Debug, clap::Args)]
+pub struct Seed001Args {
+    /// Seeds per cell.
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// Training episodes per run.
+    #[arg(long, default_value_t = 600)]
+    pub episodes: usize,
+    /// Worker threads, one run each.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// The agent settings, relative to `--scenarios`.
+    #[arg(long, default_value = "agents/seed001.ron")]
+    pub agent: PathBuf,
+    /// The output directory.
+    #[arg(long, default_value = "runs/seed001")]
+    pub out: PathBuf,
+    /// Where `tasks/touch_*.ron` and `rewards/seed001/*.ron` are.
+    #[arg(long, default_value = "scenarios")]
+    pub scenarios: PathBuf,
+}
+
+/// Runs the study and prints its table.
+pub fn run_cli(args: &Seed001Args) -> Result<(), Seed001Error> {
+    let options = Seed001Options {
+        seeds: args.seeds,
+        episodes: args.episodes,
+        jobs: args.jobs,
+        agent: args.agent.clone(),
+        out: args.out.clone(),
+        scenarios: args.scenarios.clone(),
+        ..Seed001Options::default()
+    };
+    let report = run_seed001(&options)?;
+    for c in &report.cells {
+        println!(
+            "{:<12} {:<26} reached {:.0}%: {}/{} runs, median {} episodes; final accuracy {:.1}%",
+            c.cell.task,
+            c.cell.reward,
+            c.cell.target * 100.0,
+            c.reached,
+            c.runs,
+            c.median_episodes.map_or("-".into(), |m| format!("{m:.0}")),
+            c.final_accuracy * 100.0
+        );
+    }
+    println!(
+        "{:.0} s; report: {}",
+        report.seconds,
+        options.out.join("seed001.md").display()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_goal_is_reached_at_the_first_window_at_the_target() {
+        // 89 successes in the first 100: not yet; the 101st succeeds and the 1st (a failure) leaves:
+        // 90 of the last 100 at episode 101.
+        let mut s = vec![false; 11];
+        s.extend(vec![true; 89]);
+        s.push(true);
+        assert_eq!(episodes_to_reach(&s, 100, 0.9), Some(101));
+        assert_eq!(episodes_to_reach(&s[..100], 100, 0.9), None);
+        assert_eq!(episodes_to_reach(&s[..100], 100, 0.89), Some(100));
+        assert_eq!(
+            episodes_to_reach(&s[..50], 100, 0.1),
+            None,
+            "fewer episodes than the window"
+        );
+    }
+
+    #[test]
+    fn the_rolling_accuracy_counts_the_last_window() {
+        let s = [true, false, true, true];
+        assert_eq!(rolling_accuracy(&s, 2), vec![1.0, 0.5, 0.5, 1.0]);
+        assert_eq!(rolling_accuracy(&s, 10), vec![1.0, 0.5, 2.0 / 3.0, 0.75]);
+    }
+}
