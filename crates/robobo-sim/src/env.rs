@@ -140,6 +140,14 @@ impl Env {
         self.metrics.delivered = self.world.delivered();
         self.touch_success = false;
         self.sense();
+        if let Some((frames, height, width)) = self.task.pixel_shape() {
+            // Every stacked frame starts as the first image.
+            let frame = height * width;
+            for k in 0..frames.saturating_sub(1) {
+                self.observation
+                    .copy_within((frames - 1) * frame..frames * frame, k * frame);
+            }
+        }
         self.update_signals(0.0, 0.0, false, 0);
         self.update_touch_signals(None, false);
         &self.observation
@@ -253,6 +261,7 @@ impl Env {
                     bounds.extend([(0.0, n.apply(100.0)); 3])
                 }
                 ObservationPart::RedBottom => bounds.push((0.0, 1.0)),
+                ObservationPart::Pixels { .. } => bounds.resize(self.observation.len(), (0.0, 1.0)),
             }
         }
         bounds
@@ -379,6 +388,20 @@ impl Env {
                         i += 1;
                     }
                 }
+                ObservationPart::Pixels { frames } => {
+                    // Drop the oldest frame, append this step's image in grayscale.
+                    let (w, h) = (self.camera.width(), self.camera.height());
+                    let frame = w * h;
+                    let last = (frames as usize - 1) * frame;
+                    self.observation.copy_within(frame..frame + last, 0);
+                    for r in 0..h {
+                        for c in 0..w {
+                            let [red, green, blue] = self.camera.rgb(c, r);
+                            self.observation[last + r * w + c] = luma(red, green, blue);
+                        }
+                    }
+                    i += frame * frames as usize;
+                }
             }
         }
     }
@@ -458,6 +481,11 @@ impl Env {
         s[idx::CONTACT_OTHER] = f64::from(u8::from(contact == Some(BlockContact::Other)));
         s[idx::WALL_HIT] = f64::from(u8::from(wall_hit));
     }
+}
+
+/// Grayscale of one pixel in 0..1 (ITU-R BT.601 luma).
+fn luma(red: u8, green: u8, blue: u8) -> f32 {
+    (0.299 * f32::from(red) + 0.587 * f32::from(green) + 0.114 * f32::from(blue)) / 255.0
 }
 
 fn zero_metrics() -> EpisodeMetrics {

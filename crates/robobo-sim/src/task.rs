@@ -106,12 +106,22 @@ pub enum ObservationPart {
     RedBottom,
     /// The camera's red fraction per vertical third (left, centre, right), 0..100, normalised.
     RedThirds(Normalise),
+    /// Seed 001's pixel observation: the camera image in grayscale (luma `0.299 R + 0.587 G + 0.114 B`
+    /// of [`crate::render_camera`]'s colours, divided by 255), row by row from the top, for the last
+    /// `frames` steps, oldest first (after a reset every frame is the first image). It must be the
+    /// observation's only part: `frames x camera.height x camera.width` values, channels first.
+    Pixels {
+        /// Frames stacked, 1..=8 (the seed's 4).
+        frames: u32,
+    },
 }
 
 impl ObservationPart {
-    /// How many values this part contributes.
+    /// How many values this part contributes (for [`ObservationPart::Pixels`], the frames: its length
+    /// also depends on the camera, see [`Task::observation_len`]).
     pub fn value_count(self) -> usize {
         match self {
+            ObservationPart::Pixels { frames } => frames as usize,
             ObservationPart::Ir(_) => 8,
             ObservationPart::Wheels(_) => 2,
             ObservationPart::GreenThirds(_) | ObservationPart::RedThirds(_) => 3,
@@ -417,7 +427,26 @@ impl Task {
 
     /// The observation's length.
     pub fn observation_len(&self) -> usize {
-        self.observation.iter().map(|p| p.value_count()).sum()
+        let frame = self.camera.width as usize * self.camera.height as usize;
+        self.observation
+            .iter()
+            .map(|p| match p {
+                ObservationPart::Pixels { frames } => *frames as usize * frame,
+                other => other.value_count(),
+            })
+            .sum()
+    }
+
+    /// With a pixel observation, its `(frames, height, width)`.
+    pub fn pixel_shape(&self) -> Option<(usize, usize, usize)> {
+        self.observation.iter().find_map(|p| match p {
+            ObservationPart::Pixels { frames } => Some((
+                *frames as usize,
+                self.camera.height as usize,
+                self.camera.width as usize,
+            )),
+            _ => None,
+        })
     }
 
     /// The action names, in index order.
@@ -637,6 +666,21 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
             | ObservationPart::GreenThirds(n)
             | ObservationPart::RedThirds(n) => Some(*n),
             ObservationPart::RedBottom => None,
+            ObservationPart::Pixels { frames } => {
+                if !(1..=8).contains(frames) {
+                    return Err(bad(
+                        "observation",
+                        format!("part {i}: Pixels frames must be in 1..=8 (got {frames})"),
+                    ));
+                }
+                if raw.observation.len() != 1 {
+                    return Err(bad(
+                        "observation",
+                        "Pixels must be the observation's only part".into(),
+                    ));
+                }
+                None
+            }
         };
         if let Some(n) = norm
             && !(n.scale().is_finite() && n.scale() > 0.0)

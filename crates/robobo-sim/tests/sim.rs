@@ -873,3 +873,56 @@ fn the_touch_tasks_keep_their_golden_digests_over_the_whole_table() {
         .collect();
     assert_eq!(digests, GOLDEN_TOUCH, "digests now: [{}]", shown.join(", "));
 }
+
+/// The grayscale of a saved camera PNG, row by row from the top.
+fn saved_grayscale(env: &Env, path: &std::path::Path) -> Vec<f32> {
+    robobo_sim::save_png(&robobo_sim::render_camera(env, 1), path).unwrap();
+    let image = image::open(path).unwrap().to_rgb8();
+    image
+        .pixels()
+        .map(|p| (0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])) / 255.0)
+        .collect()
+}
+
+#[test]
+fn the_pixel_observation_is_the_saved_camera_image_in_grayscale_stacked_oldest_first() {
+    let task = load("touch_any_pixels");
+    assert_eq!(task.pixel_shape(), Some((4, 64, 64)));
+    let mut env = Env::new(&task).unwrap();
+    assert_eq!(env.observation_len(), 4 * 64 * 64);
+    let dir = std::env::temp_dir().join(format!("robobo-sim-pixels-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    env.reset(3);
+    let mut images = vec![saved_grayscale(&env, &dir.join("0.png"))];
+    let frame = 64 * 64;
+    // After a reset every frame is the first image.
+    for k in 0..4 {
+        assert_eq!(
+            &env.observation()[k * frame..(k + 1) * frame],
+            &images[0][..],
+            "frame {k}"
+        );
+    }
+    // The block is in view, so the image is not blank.
+    assert!(images[0].iter().any(|&v| (v - images[0][0]).abs() > 0.05));
+    for step in 1..=5 {
+        // Turn so the view changes from frame to frame.
+        env.step(3).unwrap();
+        images.push(saved_grayscale(&env, &dir.join(format!("{step}.png"))));
+        assert_ne!(
+            images[step],
+            images[step - 1],
+            "step {step}: the view did not change"
+        );
+        // Oldest first: frame k holds the image of step (step - 3 + k), clamped at the reset image.
+        for k in 0..4 {
+            let source = (step + k).saturating_sub(3);
+            assert_eq!(
+                &env.observation()[k * frame..(k + 1) * frame],
+                &images[source][..],
+                "step {step}, frame {k}"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
