@@ -429,6 +429,20 @@ impl Policy {
 /// Policy iteration on the model: start from the lowest-index tried action in each state, evaluate,
 /// switch a state's action only to a strictly better tried one, until no state changes (at most
 /// `max_iterations` evaluations).
+///
+/// ```
+/// use agent::{policy_iteration, TabularModel};
+///
+/// // One state, two actions that both end the episode: action 1 pays more.
+/// let mut model = TabularModel::new(1, 2);
+/// model.record(0, 0, 0.5, None)?;
+/// model.record(0, 1, 2.0, None)?;
+/// model.record(0, 1, 1.0, None)?; // mean 1.5
+/// let policy = policy_iteration(&model, 0.9, 10)?;
+/// assert_eq!(policy.actions, vec![1]);
+/// assert_eq!(policy.values, vec![1.5]);
+/// # Ok::<(), agent::TabularError>(())
+/// ```
 pub fn policy_iteration(
     model: &TabularModel,
     gamma: f64,

@@ -23,7 +23,6 @@
 //! with touch bucket `b` (bucket 0 when the object was dropped), with `B = touch_buckets` and
 //! `b = min(floor(touch * B), B - 1)` for a touch reading in `[0, 1]`. The attempt's end is terminal (no
 //! state).
-#![allow(clippy::module_name_repetitions)]
 
 use std::fmt;
 use std::path::{Path, PathBuf};
