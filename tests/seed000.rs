@@ -113,10 +113,35 @@ fn the_study_runs_small_and_is_reproducible() {
     assert_eq!(report.trials.len(), 9);
     assert_eq!(report.designs.len(), 3);
     assert_eq!(report.comparisons.len(), 3);
+    // Three budgets, each with the combined reward's own cost (0.4 s) and an equal one (0.2 s); the
+    // combined design against the two others.
+    assert_eq!(report.sweep.len(), 6);
+    assert!(
+        report
+            .sweep
+            .iter()
+            .all(|r| r.comparisons.len() == 2 && r.comparisons[0].a == "combined")
+    );
+    assert_eq!(
+        report
+            .sweep
+            .iter()
+            .map(|r| (r.budget_seconds, r.first_reward_seconds))
+            .collect::<Vec<_>>(),
+        vec![
+            (60.0, 0.4),
+            (60.0, 0.2),
+            (120.0, 0.4),
+            (120.0, 0.2),
+            (180.0, 0.4),
+            (180.0, 0.2)
+        ]
+    );
     for name in [
         "trials.csv",
         "summary.csv",
         "tests.csv",
+        "sweep.csv",
         "complexity.csv",
         "seed000.md",
         "pickup_times.png",

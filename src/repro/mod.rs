@@ -13,8 +13,12 @@
 //! variance; per pair: Welch's t test (99%) and the F test on the variances (98%), as the seed reports
 //! them. And the seed's complexity argument, measured ([`complexity`]).
 //!
-//! Outputs under `--out`: `trials.csv`, `summary.csv`, `tests.csv`, `complexity.csv`, `seed000.md`,
-//! `pickup_times.png`, `complexity.png`.
+//! A budget sweep repeats the designs at several budgets, with the combined reward's own cost and with
+//! a cost equal to a split phase's, which separates the two factors the seed names (fewer attempts, the
+//! reward's shape).
+//!
+//! Outputs under `--out`: `trials.csv`, `summary.csv`, `tests.csv`, `sweep.csv`, `complexity.csv`,
+//! `seed000.md`, `pickup_times.png`, `complexity.png`.
 
 mod cli;
 pub mod complexity;
@@ -114,6 +118,10 @@ pub struct Seed000Options {
     pub complexity_sizes: Vec<usize>,
     /// Timings per median in the complexity measurement. Default 31.
     pub complexity_repeats: usize,
+    /// Practice budgets (s) of the sweep: each is run twice, with the designs' own reward costs and with
+    /// the first design's cost set to the second's (equal costs, only the reward's shape differs).
+    /// Default 60, 120, 180.
+    pub sweep_budgets: Vec<f64>,
 }
 
 impl Default for Seed000Options {
@@ -138,6 +146,7 @@ impl Default for Seed000Options {
             exploitation_attempts: 5,
             complexity_sizes: complexity::DEFAULT_SIZES.to_vec(),
             complexity_repeats: 31,
+            sweep_budgets: vec![60.0, 120.0, 180.0],
         }
     }
 }
@@ -206,6 +215,19 @@ pub struct Comparison {
     pub f: stats::TestResult,
 }
 
+/// One setting of the budget sweep: the first design against each other one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRow {
+    /// The practice budget (s).
+    pub budget_seconds: f64,
+    /// The first design's reward cost per step (s) in this setting.
+    pub first_reward_seconds: f64,
+    /// Per design: mean practice attempts, mean and variance of the learned pick-up time.
+    pub designs: Vec<DesignSummary>,
+    /// The first design against each other one.
+    pub comparisons: Vec<Comparison>,
+}
+
 /// Everything the study measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Seed000Report {
@@ -215,6 +237,8 @@ pub struct Seed000Report {
     pub designs: Vec<DesignSummary>,
     /// Per pair of designs.
     pub comparisons: Vec<Comparison>,
+    /// The budget sweep.
+    pub sweep: Vec<SweepRow>,
     /// The complexity table.
     pub complexity: Vec<complexity::ComplexityRow>,
     /// The files written.
@@ -305,10 +329,63 @@ pub fn run_seed000(options: &Seed000Options) -> Result<Seed000Report, ReproError
         .iter()
         .map(|d| Machine::from_path(options.scenarios.join(&d.machine)))
         .collect::<Result<Vec<_>, _>>()?;
+    let (trials, designs, comparisons) = run_designs(&task, &machines, options)?;
+    let mut sweep = Vec::new();
+    for &budget_seconds in &options.sweep_budgets {
+        let own = options.designs[0].reward_seconds;
+        let equal = options.designs.get(1).map_or(own, |d| d.reward_seconds);
+        let mut costs = vec![own];
+        if equal != own {
+            costs.push(equal);
+        }
+        for first_reward_seconds in costs {
+            let mut setting = Seed000Options {
+                budget_seconds,
+                ..options.clone()
+            };
+            setting.designs[0].reward_seconds = first_reward_seconds;
+            let (_, designs, comparisons) = run_designs(&task, &machines, &setting)?;
+            sweep.push(SweepRow {
+                budget_seconds,
+                first_reward_seconds,
+                designs,
+                comparisons: comparisons
+                    .into_iter()
+                    .filter(|c| c.a == options.designs[0].name)
+                    .collect(),
+            });
+        }
+    }
+    let complexity = complexity::measure(
+        &task,
+        &machines[0],
+        &options.complexity_sizes,
+        options.complexity_repeats,
+    )?;
+    let mut report = Seed000Report {
+        trials,
+        designs,
+        comparisons,
+        sweep,
+        complexity,
+        files: Vec::new(),
+    };
+    report.files = write_outputs(&options.out, &report, options)?;
+    Ok(report)
+}
+
+type DesignsRun = (Vec<TrialResult>, Vec<DesignSummary>, Vec<Comparison>);
+
+/// Every trial of every design, their summaries and the tests on every pair.
+fn run_designs(
+    task: &GraspTask,
+    machines: &[Machine],
+    options: &Seed000Options,
+) -> Result<DesignsRun, ReproError> {
     let mut trials = Vec::new();
-    for (design, machine) in options.designs.iter().zip(&machines) {
+    for (design, machine) in options.designs.iter().zip(machines) {
         for trial in 0..options.trials {
-            trials.push(run_trial(&task, machine, design, options, trial)?);
+            trials.push(run_trial(task, machine, design, options, trial)?);
         }
     }
     let designs: Vec<DesignSummary> = options
@@ -335,21 +412,7 @@ pub fn run_seed000(options: &Seed000Options) -> Result<Seed000Report, ReproError
             });
         }
     }
-    let complexity = complexity::measure(
-        &task,
-        &machines[0],
-        &options.complexity_sizes,
-        options.complexity_repeats,
-    )?;
-    let mut report = Seed000Report {
-        trials,
-        designs,
-        comparisons,
-        complexity,
-        files: Vec::new(),
-    };
-    report.files = write_outputs(&options.out, &report, options)?;
-    Ok(report)
+    Ok((trials, designs, comparisons))
 }
 
 fn summarise(name: &str, trials: &[TrialResult]) -> DesignSummary {
@@ -443,6 +506,34 @@ fn write_outputs(
     }
     write("tests.csv", csv)?;
     let mut csv = String::from(
+        "budget_seconds,first_reward_seconds,a,b,attempts_a,attempts_b,mean_a,mean_b,var_a,var_b,t_p,f,f_p\n",
+    );
+    for row in &report.sweep {
+        for c in &row.comparisons {
+            let find = |name: &str| row.designs.iter().find(|d| d.design == name);
+            if let (Some(a), Some(b)) = (find(&c.a), find(&c.b)) {
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{:.2},{:.2},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+                    row.budget_seconds,
+                    row.first_reward_seconds,
+                    c.a,
+                    c.b,
+                    a.mean_attempts,
+                    b.mean_attempts,
+                    a.mean,
+                    b.mean,
+                    a.variance,
+                    b.variance,
+                    c.t.p_value,
+                    c.f.statistic,
+                    c.f.p_value
+                );
+            }
+        }
+    }
+    write("sweep.csv", csv)?;
+    let mut csv = String::from(
         "n,solve_n_ns,solve_n1_ns,split_cost_ns,reward_once_ns,reward_n_visits_ns,reward_quadratic_ns,reward_cubic_ns\n",
     );
     for r in &report.complexity {
@@ -522,6 +613,37 @@ pub fn markdown(report: &Seed000Report, options: &Seed000Options) -> String {
             c.f.p_value,
             if c.f.significant(0.98) { "yes" } else { "no" }
         );
+    }
+    let _ = writeln!(
+        md,
+        "\n## Budget sweep: the first design against the others, with its own reward cost and an equal one\n"
+    );
+    let _ = writeln!(
+        md,
+        "| budget (s) | {} reward s/step | against | practice attempts | variances | F (p) | Welch p |",
+        options.designs[0].name
+    );
+    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- |");
+    for row in &report.sweep {
+        for c in &row.comparisons {
+            let find = |name: &str| row.designs.iter().find(|d| d.design == name);
+            if let (Some(a), Some(b)) = (find(&c.a), find(&c.b)) {
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {:.1} / {:.1} | {:.4} / {:.4} | {:.3} ({:.4}) | {:.4} |",
+                    row.budget_seconds,
+                    row.first_reward_seconds,
+                    c.b,
+                    a.mean_attempts,
+                    b.mean_attempts,
+                    a.variance,
+                    b.variance,
+                    c.f.statistic,
+                    c.f.p_value,
+                    c.t.p_value
+                );
+            }
+        }
     }
     let _ = writeln!(
         md,
