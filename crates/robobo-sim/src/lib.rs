@@ -26,6 +26,11 @@
 //!   actions give a bit-identical trajectory; the tests pin a digest of one per task.
 //! - **Pictures.** [`render_top_down`], [`render_camera`], [`render_frame`] (top-down with the camera
 //!   inset), [`save_png`] and [`GifRecorder`].
+//! - **Grasp (seed 000).** A separate, arena-free model ([`GraspTask`] from `scenarios/tasks/grasp.ron`,
+//!   [`GraspEnv`]): a gripper closes on a delicate object with one of a few pressures and lifts it at one
+//!   of a few speeds; it slips below a threshold that grows with the speed and is crushed above a
+//!   breaking threshold (both jittered per attempt); discrete states for a tabular learner and its own
+//!   signal table ([`GRASP_SIGNAL_NAMES`]).
 //!
 //! ```
 //! use robobo_sim::{Env, Task, SIGNAL_NAMES};
