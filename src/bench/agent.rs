@@ -11,6 +11,8 @@
 //!   (no thread pool), hand-written back-propagation, clip and Adam as single loops.
 //! - acting: candle forward + argmax; the agent's kernel forward on a batch of one; the agent's plain
 //!   forward from the flat weights (what `act_greedy` uses); a batched choice for 16 observations.
+//! - `cnn_4x64x64`: seed 001's convolutional Q-network ([`agent::ConvDqn`], candle's tensor API) on 4
+//!   stacked 64 x 64 frames: updates per second at batch 32 and microseconds per greedy action.
 
 use std::time::Instant;
 
@@ -139,6 +141,9 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         Ok(start.elapsed().as_secs_f64() * 1e6 / (calls * 16) as f64)
     })?;
 
+    // Seed 001's pixel CNN (scenarios/agents/seed001/cnn.ron's layers): 4 x 64 x 64 frames, batch 32.
+    let (cnn_ups, cnn_act) = cnn_figures(runs, &mut rng)?;
+
     let threads = std::env::var("RAYON_NUM_THREADS")
         .ok()
         .and_then(|s| s.parse::<f64>().ok())
@@ -154,5 +159,49 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         Figure::new("agent plain_forward act_us", plain_act, "us/action"),
         Figure::new("agent batched_16 act_us", batched_act, "us/action"),
         Figure::new("agent plain_vs_candle act speedup", candle_act / plain_act, "x"),
+        Figure::new("agent cnn_4x64x64 updates_per_s", cnn_ups, "updates/s"),
+        Figure::new("agent cnn_4x64x64 act_us", cnn_act, "us/action"),
     ])
+}
+
+/// Updates per second (batch 32) and microseconds per greedy action of the convolutional Q-network on
+/// 4 stacked 64 x 64 frames, 5 actions.
+fn cnn_figures(runs: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<(f64, f64)> {
+    const FRAME_LEN: usize = 4 * 64 * 64;
+    const CNN_BATCH: usize = 32;
+    let layer = |channels| agent::ConvLayer {
+        channels,
+        kernel: 5,
+        stride: 2,
+    };
+    let config = agent::ConvDqnConfig {
+        conv_layers: vec![layer(16), layer(32), layer(32)],
+        dqn: DqnConfig {
+            hidden_sizes: vec![],
+            batch_size: CNN_BATCH,
+            ..DqnConfig::default()
+        },
+    };
+    let mut cnn = agent::ConvDqn::new((4, 64, 64), NUM_ACTIONS, &config, 1)?;
+    let frames =
+        |rng: &mut ChaCha8Rng, n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(0.0..1.0)).collect() };
+    let batches: Vec<Batch> = (0..4)
+        .map(|_| Batch {
+            observations: frames(rng, CNN_BATCH * FRAME_LEN),
+            next_observations: frames(rng, CNN_BATCH * FRAME_LEN),
+            actions: (0..CNN_BATCH)
+                .map(|_| rng.random_range(0..NUM_ACTIONS as u32))
+                .collect(),
+            rewards: (0..CNN_BATCH).map(|_| rng.random_range(-1.0..1.0)).collect(),
+            terminated: (0..CNN_BATCH).map(|_| rng.random_bool(0.05)).collect(),
+        })
+        .collect();
+    let observations: Vec<Vec<f32>> = (0..8).map(|_| frames(rng, FRAME_LEN)).collect();
+    let ups = median_result(runs, || {
+        updates_per_s(10, &batches, |b| Ok(cnn.train_on_batch(b)?))
+    })?;
+    let act = median_result(runs, || {
+        micros_per_action(50, &observations, |o| Ok(cnn.act_greedy(o)?))
+    })?;
+    Ok((ups, act))
 }

@@ -61,6 +61,7 @@
 
 mod checkpoint;
 mod config;
+mod conv;
 mod dqn;
 mod env;
 mod error;
@@ -76,6 +77,7 @@ mod tests;
 
 pub use checkpoint::{META_FILE, WEIGHTS_FILE};
 pub use config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
+pub use conv::{ConvDqn, ConvDqnConfig, ConvLayer};
 pub use dqn::{Dqn, EpisodeReport};
 pub use env::{EnvStep, Environment};
 pub use error::{Error, ErrorKind};
