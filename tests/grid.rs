@@ -405,7 +405,8 @@ fn bad_input_is_refused_before_training_with_the_valid_choices() {
                 "--reward".into(),
                 "observation".into(),
             ],
-            "unknown task \"colect\" (known: avoid, collect, push_home)",
+            // Every task file is listed, the paper's three among them.
+            "unknown task \"colect\" (known: avoid, collect, ",
         ),
         (
             vec![
