@@ -16,7 +16,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use agent::{Dqn, DqnConfig};
+use agent::{ConvDqn, ConvDqnConfig, Dqn, DqnConfig};
 use image::ImageEncoder;
 use plotters::prelude::*;
 use reward_fsm::Machine;
@@ -97,6 +97,10 @@ pub struct Seed001Options {
     /// The cells. Default: touch_any and touch_front, each with its machine with and without the
     /// stagnation penalty.
     pub cells: Vec<Cell>,
+    /// Learn from pixels: the tasks' `_pixels` files (4 stacked 64 x 64 grayscale frames) and the
+    /// convolutional agent, whose settings `agent` then names (a [`agent::ConvDqnConfig`]). Default
+    /// false: the feature MLP.
+    pub pixels: bool,
 }
 
 impl Default for Seed001Options {
@@ -119,6 +123,7 @@ impl Default for Seed001Options {
                 cell("touch_front", "touch_front_no_stagnation", 0.8),
                 cell("touch_front", "touch_front", 0.8),
             ],
+            pixels: false,
         }
     }
 }
@@ -215,24 +220,60 @@ pub fn rolling_accuracy(successes: &[bool], window: usize) -> Vec<f64> {
     out
 }
 
+/// The agent settings: the feature MLP's or the pixel CNN's.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AgentConfig {
+    /// [`agent::Dqn`] on the task's feature vector.
+    Mlp(DqnConfig),
+    /// [`agent::ConvDqn`] on the task's stacked frames.
+    Cnn(ConvDqnConfig),
+}
+
+impl AgentConfig {
+    fn gamma(&self) -> f64 {
+        match self {
+            AgentConfig::Mlp(c) => c.gamma,
+            AgentConfig::Cnn(c) => c.dqn.gamma,
+        }
+    }
+}
+
+enum Learner {
+    Mlp(Box<Dqn>),
+    Cnn(Box<ConvDqn>),
+}
+
 /// Trains one run: `episodes` episodes of `machine` on `task`, the agent seeded `seed`.
 pub fn train_run(
     task: &Task,
     machine: &Machine,
-    config: &DqnConfig,
+    config: &AgentConfig,
     seed: u64,
     episodes: usize,
 ) -> Result<Vec<EpisodeRecord>, Seed001Error> {
-    let mut env = ShapedTask::new(task, machine, config.gamma, false)?;
-    let mut dqn = Dqn::new(
-        agent::Environment::observation_len(&env),
-        agent::Environment::num_actions(&env),
-        config,
-        seed,
-    )?;
+    let mut env = ShapedTask::new(task, machine, config.gamma(), false)?;
+    let actions = agent::Environment::num_actions(&env);
+    let mut learner = match config {
+        AgentConfig::Mlp(c) => Learner::Mlp(Box::new(Dqn::new(
+            agent::Environment::observation_len(&env),
+            actions,
+            c,
+            seed,
+        )?)),
+        AgentConfig::Cnn(c) => {
+            let shape = task
+                .pixel_shape()
+                .ok_or_else(|| bad(format!("{}: the CNN needs a Pixels observation", task.origin)))?;
+            Learner::Cnn(Box::new(ConvDqn::new(shape, actions, c, seed)?))
+        }
+    };
     let mut records = Vec::with_capacity(episodes);
     for episode in 0..episodes {
-        let report = dqn.run_episode(&mut env, episode_seed(seed, episode as u32))?;
+        let episode_seed = episode_seed(seed, episode as u32);
+        let report = match &mut learner {
+            Learner::Mlp(dqn) => dqn.run_episode(&mut env, episode_seed)?,
+            Learner::Cnn(cnn) => cnn.run_episode(&mut env, episode_seed)?,
+        };
         records.push(EpisodeRecord {
             success: env.metrics().primary > 0.5,
             episode_return: report.episode_return,
@@ -258,17 +299,23 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Err
         )));
     }
     let started = std::time::Instant::now();
-    let config = DqnConfig::from_path(options.scenarios.join(&options.agent))?;
+    let agent_path = options.scenarios.join(&options.agent);
+    let config = if options.pixels {
+        AgentConfig::Cnn(ConvDqnConfig::from_path(&agent_path)?)
+    } else {
+        AgentConfig::Mlp(DqnConfig::from_path(&agent_path)?)
+    };
+    let suffix = if options.pixels { "_pixels" } else { "" };
     let mut loaded = Vec::new();
     for cell in &options.cells {
-        let task = Task::from_path(options.scenarios.join(format!("tasks/{}.ron", cell.task)))?;
+        let task = Task::from_path(options.scenarios.join(format!("tasks/{}{suffix}.ron", cell.task)))?;
         let machine = Machine::from_path(
             options
                 .scenarios
                 .join(format!("rewards/seed001/{}.ron", cell.reward)),
         )?;
         // Bind once here so a mismatch is reported before any thread starts.
-        ShapedTask::new(&task, &machine, config.gamma, false)?;
+        ShapedTask::new(&task, &machine, config.gamma(), false)?;
         loaded.push((task, machine));
     }
     let jobs: Vec<(usize, u64)> = (0..options.cells.len())
@@ -432,7 +479,12 @@ pub fn markdown(options: &Seed001Options, report: &Seed001Report) -> String {
     let mut md = String::from("# Seed 001: touching the object\n\n");
     let _ = writeln!(
         md,
-        "{} seeds per cell, {} training episodes per run, agent `{}`; accuracy = successes in the last {WINDOW} episodes. {:.0} s wall time on {} threads.\n",
+        "{}: {} seeds per cell, {} training episodes per run, agent `{}`; accuracy = successes in the last {WINDOW} episodes. {:.0} s wall time on {} threads.\n",
+        if options.pixels {
+            "Pixels (4 stacked 64 x 64 grayscale frames), convolutional Q-network"
+        } else {
+            "Features (IR, wheels, red per third, red in the bottom third), MLP 2 x 128"
+        },
         options.seeds,
         options.episodes,
         options.agent.display(),
@@ -570,12 +622,19 @@ pub struct Seed001Args {
     /// Worker threads, one run each.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
-    /// The agent settings, relative to `--scenarios`.
-    #[arg(long, default_value = "agents/seed001.ron")]
-    pub agent: PathBuf,
-    /// The output directory.
-    #[arg(long, default_value = "runs/seed001")]
-    pub out: PathBuf,
+    /// The agent settings, relative to `--scenarios` (default `agents/seed001.ron`, with `--pixels`
+    /// `agents/seed001/cnn.ron`).
+    #[arg(long)]
+    pub agent: Option<PathBuf>,
+    /// Learn from pixels with the convolutional Q-network (the tasks' `_pixels` files).
+    #[arg(long)]
+    pub pixels: bool,
+    /// The output directory (default `runs/seed001`, with `--pixels` `runs/seed001_pixels`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Only the cells of this task (`touch_any` or `touch_front`).
+    #[arg(long)]
+    pub task: Option<String>,
     /// Where `tasks/touch_*.ron` and `rewards/seed001/*.ron` are.
     #[arg(long, default_value = "scenarios")]
     pub scenarios: PathBuf,
@@ -587,11 +646,33 @@ pub fn run_cli(args: &Seed001Args) -> Result<(), Seed001Error> {
         seeds: args.seeds,
         episodes: args.episodes,
         jobs: args.jobs,
-        agent: args.agent.clone(),
-        out: args.out.clone(),
+        agent: args.agent.clone().unwrap_or_else(|| {
+            PathBuf::from(if args.pixels {
+                "agents/seed001/cnn.ron"
+            } else {
+                "agents/seed001.ron"
+            })
+        }),
+        pixels: args.pixels,
+        out: args.out.clone().unwrap_or_else(|| {
+            PathBuf::from(if args.pixels {
+                "runs/seed001_pixels"
+            } else {
+                "runs/seed001"
+            })
+        }),
         scenarios: args.scenarios.clone(),
         ..Seed001Options::default()
     };
+    let mut options = options;
+    if let Some(task) = &args.task {
+        options.cells.retain(|c| &c.task == task);
+        if options.cells.is_empty() {
+            return Err(bad(format!(
+                "--task {task}: no such cell (touch_any, touch_front)"
+            )));
+        }
+    }
     let report = run_seed001(&options)?;
     for c in &report.cells {
         println!(
