@@ -15,6 +15,26 @@ fn lab() -> Command {
     command
 }
 
+/// Runs `command`, failing the test with its standard error unless it succeeds.
+fn succeed(command: &mut Command) -> std::process::Output {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{command:?} failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+/// The frames of the GIF at `path`.
+fn gif_frames(path: &Path) -> Vec<image::Frame> {
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let decoder = image::codecs::gif::GifDecoder::new(file).unwrap();
+    image::AnimationDecoder::into_frames(decoder)
+        .collect_frames()
+        .unwrap()
+}
+
 /// Writes a preset into `dir` and returns its path.
 fn preset(dir: &Path, name: &str, text: &str) -> PathBuf {
     let path = dir.join(format!("{name}.ron"));
@@ -144,12 +164,7 @@ fn a_tiny_grid_writes_every_output_file() {
         .collect();
     assert_eq!(gifs.len(), 12, "a GIF per cell: {gifs:?}");
     for gif in &gifs {
-        let decoder =
-            image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(gif).unwrap()))
-                .unwrap();
-        let frames = image::AnimationDecoder::into_frames(decoder)
-            .collect_frames()
-            .unwrap();
+        let frames = gif_frames(gif);
         assert!(frames.len() >= 2, "{}: {} frames", gif.display(), frames.len());
     }
 
@@ -200,24 +215,14 @@ fn a_tiny_grid_writes_every_output_file() {
     assert_eq!(stdout.matches("  seed ").count(), 3, "{stdout}");
     assert!(stdout.contains("mean delivered "), "{stdout}");
     let gif = temp.path().join("trained.gif");
-    let render = lab()
-        .args(["render", "--size", "96", "--policy"])
-        .arg(&run)
-        .arg("--out")
-        .arg(&gif)
-        .output()
-        .unwrap();
-    assert!(
-        render.status.success(),
-        "{}",
-        String::from_utf8_lossy(&render.stderr)
+    let render = succeed(
+        lab()
+            .args(["render", "--size", "96", "--policy"])
+            .arg(&run)
+            .arg("--out")
+            .arg(&gif),
     );
-    let decoder =
-        image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(&gif).unwrap()))
-            .unwrap();
-    let frames = image::AnimationDecoder::into_frames(decoder)
-        .collect_frames()
-        .unwrap();
+    let frames = gif_frames(&gif);
     assert!(frames.len() >= 2 && frames[0].buffer().width() == 96);
     let wrong = lab()
         .args(["render", "--task", "avoid", "--policy"])
@@ -353,17 +358,12 @@ fn a_killed_grid_resumes_without_redoing_finished_runs_and_ends_as_an_uninterrup
         assert_eq!(now, mtime, "{id} was redone");
     }
 
-    let uninterrupted = lab()
-        .args(["grid", "--jobs", "2", "--preset"])
-        .arg(&preset)
-        .arg("--out")
-        .arg(&whole)
-        .output()
-        .unwrap();
-    assert!(
-        uninterrupted.status.success(),
-        "{}",
-        String::from_utf8_lossy(&uninterrupted.stderr)
+    let uninterrupted = succeed(
+        lab()
+            .args(["grid", "--jobs", "2", "--preset"])
+            .arg(&preset)
+            .arg("--out")
+            .arg(&whole),
     );
     let (a, b) = (
         results_without_wall_time(&interrupted),
@@ -461,18 +461,13 @@ fn shards_run_apart_and_merged_give_the_whole_grid() {
     let temp = tempfile::tempdir().unwrap();
     let preset = preset(temp.path(), "resumable", RESUMABLE);
     let run = |out: &Path, extra: &[&str]| {
-        let output = lab()
-            .args(["grid", "--jobs", "2", "--preset"])
-            .arg(&preset)
-            .arg("--out")
-            .arg(out)
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
+        let output = succeed(
+            lab()
+                .args(["grid", "--jobs", "2", "--preset"])
+                .arg(&preset)
+                .arg("--out")
+                .arg(out)
+                .args(extra),
         );
     };
     let (whole, first, second, merged) = (
@@ -490,18 +485,13 @@ fn shards_run_apart_and_merged_give_the_whole_grid() {
         "the slices are disjoint"
     );
 
-    let output = lab()
-        .arg("merge")
-        .arg("--out")
-        .arg(&merged)
-        .arg(&first)
-        .arg(&second)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+    let output = succeed(
+        lab()
+            .arg("merge")
+            .arg("--out")
+            .arg(&merged)
+            .arg(&first)
+            .arg(&second),
     );
     assert!(String::from_utf8_lossy(&output.stdout).contains("merged 8 runs"));
     assert_eq!(
