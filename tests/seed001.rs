@@ -248,3 +248,29 @@ fn every_seed001_machine_runs_on_both_touch_tasks_and_ends_with_the_simulator() 
         }
     }
 }
+
+#[test]
+fn the_study_gives_the_same_numbers_on_one_thread_or_two() {
+    use robobo_lab::repro::seed001::{Seed001Options, run_seed001};
+    let dir = tempfile::tempdir().unwrap();
+    let run = |jobs: usize| {
+        let mut options = Seed001Options {
+            seeds: 2,
+            episodes: 100,
+            jobs,
+            scenarios: root(),
+            out: dir.path().join(format!("jobs{jobs}")),
+            ..Seed001Options::default()
+        };
+        options.cells.retain(|c| c.task == "touch_any");
+        let report = run_seed001(&options).unwrap();
+        assert_eq!(report.runs.len(), 4, "2 cells x 2 seeds");
+        std::fs::read_to_string(options.out.join("episodes.csv")).unwrap()
+    };
+    let one = run(1);
+    assert_eq!(one.lines().count(), 1 + 4 * 100);
+    assert_eq!(one, run(2));
+    for name in ["summary.csv", "seed001.md", "accuracy.png"] {
+        assert!(dir.path().join("jobs1").join(name).is_file(), "{name}");
+    }
+}
