@@ -13,6 +13,9 @@
 //!   (safetensors + RON).
 //! - [`CandleReference`]: the same update written the straightforward candle way, the yardstick the
 //!   fused training step is tested and benchmarked against.
+//! - [`ConvDqn`]: seed 001's pixel agent, a convolutional Q-network (`candle_nn::Conv2d` layers, then
+//!   fully connected ones) on stacked frames with the same DQN schedule, settings in RON
+//!   ([`ConvDqnConfig`]). It runs on candle's tensor API, which uses rayon's pool for its products.
 //! - Seed 000's tabular learner: [`FiniteMdp`], [`explore`] (uniform random actions within a [`Budget`]),
 //!   [`TabularModel`] (counts for P, means for r), [`policy_iteration`] (exact evaluation by
 //!   [`solve_markov_reward`]).

@@ -20,7 +20,14 @@
 //!   heights and per row against the floor and its target area ([`CameraImage`]); features are the
 //!   green and red fraction per vertical third and red/green in the bottom third ([`CameraFeatures`]).
 //! - **Collisions.** The robot touches a wall or obstacle when its body or pusher is within 2 mm of it;
-//!   a collision never ends an episode (it is counted: `collided`, `collisions`).
+//!   a collision never ends an episode (it is counted: `collided`, `collisions`), except in the touch
+//!   tasks.
+//! - **Touch tasks** (seed 001, [`TaskKind::TouchAny`], [`TaskKind::TouchFront`]): the first contact with
+//!   the block (body or pusher within 2 mm, read after every physics step: `contact`, and which part:
+//!   `contact_front`, `contact_other`) or a wall or obstacle hit (`wall_hit` for walls) ends the episode;
+//!   the metric is success (0/1).
+//! - **Pixels.** [`ObservationPart::Pixels`] observes the camera image in grayscale, the last frames
+//!   stacked oldest first (seed 001's camera agent).
 //! - **Determinism.** Every random draw comes from ChaCha8 streams seeded by the episode seed (layout,
 //!   start heading, IR noise); rapier runs single-threaded with `enhanced-determinism`. Same seed and
 //!   actions give a bit-identical trajectory; the tests pin a digest of one per task.
