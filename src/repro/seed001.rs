@@ -22,12 +22,16 @@ use plotters::prelude::*;
 use reward_fsm::Machine;
 use robobo_sim::Task;
 
-use crate::grid::episode_seed;
+use crate::grid::{EVAL_SEED_BASE, episode_seed};
 use crate::report::{FONT_FAMILY, ensure_font_registered, write_atomic};
 use crate::shaped_task::ShapedTask;
 
 /// The accuracy window (episodes), the seed's "minimum of 100 runs".
 pub const WINDOW: usize = 100;
+
+/// Greedy evaluation episodes after training, on worlds seeded `EVAL_SEED_BASE + k`, the same for
+/// every run.
+pub const EVAL_EPISODES: u64 = 100;
 
 /// Why the study failed.
 #[derive(Debug, thiserror::Error)]
@@ -44,6 +48,9 @@ pub enum Seed001Error {
     /// Composing a task with a machine.
     #[error("{0}")]
     Runner(#[from] crate::Error),
+    /// A step of the shaped task during the greedy evaluation.
+    #[error("{0}")]
+    Step(crate::shaped_task::ShapedTaskError),
     /// Writing an output.
     #[error("{0}")]
     Report(#[from] crate::report::ReportError),
@@ -139,6 +146,8 @@ pub struct RunRecord {
     pub episodes: Vec<EpisodeRecord>,
     /// The first episode (1-based) whose last [`WINDOW`] episodes reach the cell's target.
     pub reached: Option<usize>,
+    /// After training, the greedy policy's success rate on the [`EVAL_EPISODES`] evaluation worlds.
+    pub greedy_success: f64,
     /// Wall time of the run (s).
     pub seconds: f64,
 }
@@ -169,6 +178,8 @@ pub struct CellSummary {
     pub range: Option<(usize, usize)>,
     /// Mean accuracy over the last [`WINDOW`] episodes at the end of training.
     pub final_accuracy: f64,
+    /// Mean greedy success rate on the evaluation worlds after training.
+    pub greedy_success: f64,
 }
 
 /// Everything the study measured.
@@ -243,14 +254,15 @@ enum Learner {
     Cnn(Box<ConvDqn>),
 }
 
-/// Trains one run: `episodes` episodes of `machine` on `task`, the agent seeded `seed`.
+/// Trains one run: `episodes` episodes of `machine` on `task`, the agent seeded `seed`; returns every
+/// training episode and the greedy policy's success rate on the evaluation worlds afterwards.
 pub fn train_run(
     task: &Task,
     machine: &Machine,
     config: &AgentConfig,
     seed: u64,
     episodes: usize,
-) -> Result<Vec<EpisodeRecord>, Seed001Error> {
+) -> Result<(Vec<EpisodeRecord>, f64), Seed001Error> {
     let mut env = ShapedTask::new(task, machine, config.gamma(), false)?;
     let actions = agent::Environment::num_actions(&env);
     let mut learner = match config {
@@ -280,7 +292,24 @@ pub fn train_run(
             steps: report.steps,
         });
     }
-    Ok(records)
+    // The greedy policy on the evaluation worlds: no exploration, no learning.
+    let mut wins = 0u64;
+    for k in 0..EVAL_EPISODES {
+        agent::Environment::reset(&mut env, EVAL_SEED_BASE + k).map_err(Seed001Error::Step)?;
+        loop {
+            let observation = agent::Environment::observation(&env);
+            let action = match &mut learner {
+                Learner::Mlp(dqn) => dqn.act_greedy(observation)?,
+                Learner::Cnn(cnn) => cnn.act_greedy(observation)?,
+            };
+            let step = agent::Environment::step(&mut env, action).map_err(Seed001Error::Step)?;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        wins += u64::from(env.metrics().primary > 0.5);
+    }
+    Ok((records, wins as f64 / EVAL_EPISODES as f64))
 }
 
 fn bad(message: String) -> Seed001Error {
@@ -336,16 +365,19 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Err
             scope.spawn(move |_| {
                 let t0 = std::time::Instant::now();
                 let (task, machine) = &loaded[cell];
-                let outcome = train_run(task, machine, config, seed, options.episodes).map(|episodes| {
-                    let successes: Vec<bool> = episodes.iter().map(|e| e.success).collect();
-                    RunRecord {
-                        cell,
-                        seed,
-                        reached: episodes_to_reach(&successes, WINDOW, target),
-                        episodes,
-                        seconds: t0.elapsed().as_secs_f64(),
-                    }
-                });
+                let outcome = train_run(task, machine, config, seed, options.episodes).map(
+                    |(episodes, greedy_success)| {
+                        let successes: Vec<bool> = episodes.iter().map(|e| e.success).collect();
+                        RunRecord {
+                            cell,
+                            seed,
+                            reached: episodes_to_reach(&successes, WINDOW, target),
+                            greedy_success,
+                            episodes,
+                            seconds: t0.elapsed().as_secs_f64(),
+                        }
+                    },
+                );
                 if let Ok(mut all) = results.lock() {
                     all.push(outcome);
                 }
@@ -392,7 +424,9 @@ fn summarise(cell: &Cell, index: usize, runs: &[RunRecord]) -> CellSummary {
         })
         .sum::<f64>()
         / mine.len().max(1) as f64;
+    let greedy_success = mine.iter().map(|r| r.greedy_success).sum::<f64>() / mine.len().max(1) as f64;
     CellSummary {
+        greedy_success,
         cell: cell.clone(),
         runs: mine.len(),
         reached: reached.len(),
@@ -454,7 +488,7 @@ fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec
         });
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{:.3}",
+            "{},{},{},{},{},{},{},{},{:.3},{:.3}",
             c.cell.task,
             c.cell.reward,
             c.cell.target,
@@ -463,7 +497,8 @@ fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec
             c.median_episodes.map_or(String::new(), |m| format!("{m:.1}")),
             lo,
             hi,
-            c.final_accuracy
+            c.final_accuracy,
+            c.greedy_success
         );
     }
     write("summary.csv", csv)?;
@@ -491,12 +526,12 @@ pub fn markdown(options: &Seed001Options, report: &Seed001Report) -> String {
         report.seconds,
         options.jobs
     );
-    md.push_str("| task | reward | target | runs reaching it | median episodes to target | range | final accuracy | seed |\n");
-    md.push_str("| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    md.push_str("| task | reward | target | runs reaching it | median episodes to target | range | final accuracy | greedy success | seed |\n");
+    md.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for c in &report.cells {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0}% | {}/{} | {} | {} | {:.1}% | {} |",
+            "| {} | {} | {:.0}% | {}/{} | {} | {} | {:.1}% | {:.1}% | {} |",
             c.cell.task,
             c.cell.reward,
             c.cell.target * 100.0,
@@ -506,12 +541,14 @@ pub fn markdown(options: &Seed001Options, report: &Seed001Report) -> String {
                 .map_or("not reached".into(), |m| format!("{m:.0}")),
             c.range.map_or("-".into(), |(a, b)| format!("{a}-{b}")),
             c.final_accuracy * 100.0,
+            c.greedy_success * 100.0,
             seed_figure(&c.cell)
         );
     }
     md.push_str(
         "\nThe median is over the runs that reached the target; runs that did not are counted in the \
-         \"runs reaching it\" column. Plot: `accuracy.png`.\n",
+         \"runs reaching it\" column. Final accuracy: the last 100 training episodes (exploring); greedy \
+         success: the trained policy on 100 evaluation worlds, the same for every run. Plot: `accuracy.png`.\n",
     );
     md
 }
@@ -676,14 +713,15 @@ pub fn run_cli(args: &Seed001Args) -> Result<(), Seed001Error> {
     let report = run_seed001(&options)?;
     for c in &report.cells {
         println!(
-            "{:<12} {:<26} reached {:.0}%: {}/{} runs, median {} episodes; final accuracy {:.1}%",
+            "{:<12} {:<26} reached {:.0}%: {}/{} runs, median {} episodes; final accuracy {:.1}%, greedy {:.1}%",
             c.cell.task,
             c.cell.reward,
             c.cell.target * 100.0,
             c.reached,
             c.runs,
             c.median_episodes.map_or("-".into(), |m| format!("{m:.0}")),
-            c.final_accuracy * 100.0
+            c.final_accuracy * 100.0,
+            c.greedy_success * 100.0
         );
     }
     println!(
