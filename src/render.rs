@@ -54,7 +54,7 @@ pub struct RenderSummary {
 
 /// The one who acts, and the world it acts in.
 enum Actor {
-    Random { env: Env, rng: ChaCha8Rng },
+    Random { env: Box<Env>, rng: Box<ChaCha8Rng> },
     Trained(Box<TrainedRun>),
 }
 
@@ -73,8 +73,14 @@ impl Actor {
                 let task = Task::from_path(path).map_err(sim)?;
                 let mut env = Env::new(&task).map_err(sim)?;
                 env.reset(options.seed);
-                let rng = ChaCha8Rng::seed_from_u64(options.seed);
-                Ok((Actor::Random { env, rng }, task))
+                let rng = Box::new(ChaCha8Rng::seed_from_u64(options.seed));
+                Ok((
+                    Actor::Random {
+                        env: Box::new(env),
+                        rng,
+                    },
+                    task,
+                ))
             }
             Policy::Trained(dir) => {
                 let mut run = load_trained(dir)?;

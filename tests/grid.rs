@@ -215,7 +215,7 @@ fn a_tiny_grid_writes_every_output_file() {
     assert_eq!(stdout.matches("  seed ").count(), 3, "{stdout}");
     assert!(stdout.contains("mean delivered "), "{stdout}");
     let gif = temp.path().join("trained.gif");
-    let render = succeed(
+    succeed(
         lab()
             .args(["render", "--size", "96", "--policy"])
             .arg(&run)
@@ -358,7 +358,7 @@ fn a_killed_grid_resumes_without_redoing_finished_runs_and_ends_as_an_uninterrup
         assert_eq!(now, mtime, "{id} was redone");
     }
 
-    let uninterrupted = succeed(
+    succeed(
         lab()
             .args(["grid", "--jobs", "2", "--preset"])
             .arg(&preset)
@@ -461,7 +461,7 @@ fn shards_run_apart_and_merged_give_the_whole_grid() {
     let temp = tempfile::tempdir().unwrap();
     let preset = preset(temp.path(), "resumable", RESUMABLE);
     let run = |out: &Path, extra: &[&str]| {
-        let output = succeed(
+        succeed(
             lab()
                 .args(["grid", "--jobs", "2", "--preset"])
                 .arg(&preset)
