@@ -86,7 +86,6 @@ pub fn write_report(out: &Path, results: &[RunResult]) -> Result<()> {
 /// median step of delivery over the episodes that delivered.
 pub fn secondary_metrics_markdown(results: &[RunResult]) -> String {
     let mut tasks: Vec<&str> = results.iter().map(|r| r.task.as_str()).collect();
-    tasks.dedup();
     tasks.sort();
     tasks.dedup();
     let mut md = String::from(

@@ -353,12 +353,9 @@ pub fn evaluate(dqn: &mut Dqn, env: &mut ShapedTask, seeds: &[u64], id: &str) ->
     Ok(evaluation)
 }
 
+/// The report's mean, NaN for no values (a run always has evaluation episodes; the preset refuses 0).
 fn mean(values: &[f64]) -> f64 {
-    if values.is_empty() {
-        f64::NAN
-    } else {
-        values.iter().sum::<f64>() / values.len() as f64
-    }
+    crate::report::mean(values).unwrap_or(f64::NAN)
 }
 
 /// A finished run's checkpoint, with the task and machine it was trained on, rebuilt from its

@@ -236,8 +236,10 @@ fn episode_tick(x: &f64) -> String {
     format!("{x:.0}")
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
-type DrawResult = Result<(), Box<dyn std::error::Error>>;
+/// The drawing area a plot is drawn on.
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// What drawing a plot returns: plotters' errors are boxed, as its own examples do.
+pub(crate) type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
 fn draw_task(root: &Area<'_>, task: &TaskCurves, colour: &dyn Fn(&str) -> RGBColor) -> DrawResult {
     root.fill(&WHITE)?;
@@ -387,12 +389,14 @@ fn draw_overview(
     Ok(())
 }
 
-/// Renders into an RGB buffer, encodes it as PNG and writes it atomically to `path`.
-fn render_png(
+/// Renders `draw` into an RGB buffer of `width x height` (with the embedded font registered), encodes it
+/// as PNG and writes it atomically to `path`: every plot of the crate is written this way.
+pub(crate) fn render_png(
     path: &Path,
     (width, height): (u32, u32),
     draw: impl FnOnce(&Area<'_>) -> DrawResult,
 ) -> Result<(), ReportError> {
+    ensure_registered()?;
     let mut pixels = vec![0u8; width as usize * height as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();

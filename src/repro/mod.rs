@@ -41,31 +41,23 @@ use crate::report::write_atomic;
 #[derive(Debug, thiserror::Error)]
 pub enum ReproError {
     /// The grasp task file.
-    #[error("{0}")]
+    #[error(transparent)]
     Task(#[from] robobo_sim::GraspError),
     /// A reward machine file, or binding one.
-    #[error("{0}")]
+    #[error(transparent)]
     Machine(#[from] reward_fsm::Error),
     /// A reward machine step.
     #[error("reward machine: {0}")]
     Step(#[from] reward_fsm::StepError),
     /// The grasp MDP.
-    #[error("{0}")]
+    #[error(transparent)]
     Grasp(#[from] GraspMdpError),
     /// The learner.
     #[error("tabular learner: {0}")]
     Learner(#[from] agent::TabularError),
-    /// Writing an output.
-    #[error("{0}")]
+    /// Writing an output or drawing a plot.
+    #[error(transparent)]
     Report(#[from] crate::report::ReportError),
-    /// Drawing a plot.
-    #[error("{path}: plot: {message}")]
-    Plot {
-        /// The plot file.
-        path: PathBuf,
-        /// plotters' or the encoder's message.
-        message: String,
-    },
     /// Creating the output directory.
     #[error("{path}: {cause}")]
     Io {
@@ -78,7 +70,7 @@ pub enum ReproError {
     #[error("{0}")]
     Options(String),
     /// Seed 001's study.
-    #[error("{0}")]
+    #[error(transparent)]
     Seed001(#[from] seed001::Seed001Error),
 }
 

@@ -3,16 +3,12 @@
 
 use std::path::Path;
 
-use image::ImageEncoder;
-use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::complexity::ComplexityRow;
 use super::{Design, ReproError, TrialResult};
-use crate::report::{FONT_FAMILY as FAMILY, ensure_font_registered, write_atomic};
+use crate::report::{FONT_FAMILY as FAMILY, PlotArea, render_png};
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
-type DrawResult = Result<(), Box<dyn std::error::Error>>;
 /// A cost read from a complexity row.
 type RowCost = fn(&ComplexityRow) -> f64;
 
@@ -23,30 +19,6 @@ const COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
-fn render_png(
-    path: &Path,
-    (width, height): (u32, u32),
-    draw: impl FnOnce(&Area<'_>) -> DrawResult,
-) -> Result<(), ReproError> {
-    ensure_font_registered()?;
-    let plot_error = |message: String| ReproError::Plot {
-        path: path.to_path_buf(),
-        message,
-    };
-    let mut pixels = vec![0u8; width as usize * height as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
-        draw(&root).map_err(|e| plot_error(e.to_string()))?;
-        root.present().map_err(|e| plot_error(e.to_string()))?;
-    }
-    let mut png = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut png)
-        .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
-        .map_err(|e| plot_error(e.to_string()))?;
-    write_atomic(path, &png)?;
-    Ok(())
-}
-
 /// The learned pick-up time per trial, one series of points per design.
 pub(super) fn pickup_times(
     path: &Path,
@@ -55,7 +27,7 @@ pub(super) fn pickup_times(
 ) -> Result<(), ReproError> {
     let n = trials.iter().map(|t| t.trial + 1).max().unwrap_or(1);
     let top = trials.iter().map(|t| t.pickup_seconds).fold(1.0, f64::max) * 1.1;
-    render_png(path, (1000, 600), |root| {
+    Ok(render_png(path, (1000, 600), |root: &PlotArea<'_>| {
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(root)
             .caption("Seed 000: time of the learned pick-up per trial", (FAMILY, 26))
@@ -94,7 +66,7 @@ pub(super) fn pickup_times(
             .label_font((FAMILY, 16))
             .draw()?;
         Ok(())
-    })
+    })?)
 }
 
 /// The split's extra cost `solve(N+1) - solve(N)` against the reward costs per estimate, log-log.
@@ -118,7 +90,7 @@ pub(super) fn complexity(path: &Path, rows: &[ComplexityRow]) -> Result<(), Repr
         .flat_map(|r| series.iter().map(move |(_, f)| positive(f(r))))
         .fold(10.0, f64::max)
         * 2.0;
-    render_png(path, (1000, 600), |root| {
+    Ok(render_png(path, (1000, 600), |root: &PlotArea<'_>| {
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(root)
             .caption("Seed 000: one more state or a costlier reward?", (FAMILY, 26))
@@ -164,5 +136,5 @@ pub(super) fn complexity(path: &Path, rows: &[ComplexityRow]) -> Result<(), Repr
             .label_font((FAMILY, 16))
             .draw()?;
         Ok(())
-    })
+    })?)
 }

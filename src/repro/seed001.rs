@@ -17,13 +17,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use agent::{ConvDqn, ConvDqnConfig, Dqn, DqnConfig};
-use image::ImageEncoder;
 use plotters::prelude::*;
 use reward_fsm::Machine;
 use robobo_sim::Task;
 
 use crate::grid::{EVAL_SEED_BASE, episode_seed};
-use crate::report::{FONT_FAMILY, ensure_font_registered, write_atomic};
+use crate::report::{FONT_FAMILY, PlotArea, render_png, write_atomic};
 use crate::shaped_task::ShapedTask;
 
 /// The accuracy window (episodes), the seed's "minimum of 100 runs".
@@ -37,31 +36,23 @@ pub const EVAL_EPISODES: u64 = 100;
 #[derive(Debug, thiserror::Error)]
 pub enum Seed001Error {
     /// A task file.
-    #[error("{0}")]
+    #[error(transparent)]
     Task(#[from] robobo_sim::SimError),
     /// A reward machine file.
-    #[error("{0}")]
+    #[error(transparent)]
     Machine(#[from] reward_fsm::Error),
     /// The agent settings.
-    #[error("{0}")]
+    #[error(transparent)]
     Agent(#[from] agent::Error),
     /// Composing a task with a machine.
-    #[error("{0}")]
+    #[error(transparent)]
     Runner(#[from] crate::Error),
     /// A step of the shaped task during the greedy evaluation.
     #[error("{0}")]
     Step(crate::shaped_task::ShapedTaskError),
-    /// Writing an output.
-    #[error("{0}")]
+    /// Writing an output or drawing a plot.
+    #[error(transparent)]
     Report(#[from] crate::report::ReportError),
-    /// Drawing the plot.
-    #[error("{path}: plot: {message}")]
-    Plot {
-        /// The plot file.
-        path: PathBuf,
-        /// plotters' or the encoder's message.
-        message: String,
-    },
     /// Creating the output directory or the worker pool.
     #[error("{context}: {message}")]
     Io {
@@ -561,11 +552,6 @@ const COLOURS: [RGBColor; 4] = [
 ];
 
 fn plot_accuracy(path: &Path, options: &Seed001Options, report: &Seed001Report) -> Result<(), Seed001Error> {
-    ensure_font_registered()?;
-    let plot_error = |message: String| Seed001Error::Plot {
-        path: path.to_path_buf(),
-        message,
-    };
     let (width, height) = (1000u32, 600u32);
     let episodes = options.episodes;
     // The mean over seeds of each cell's rolling accuracy.
@@ -585,66 +571,52 @@ fn plot_accuracy(path: &Path, options: &Seed001Options, report: &Seed001Report) 
                 .collect()
         })
         .collect();
-    let mut pixels = vec![0u8; width as usize * height as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
-        let draw = || -> Result<(), Box<dyn std::error::Error>> {
-            root.fill(&WHITE)?;
-            let mut chart = ChartBuilder::on(&root)
-                .caption(
-                    format!(
-                        "Seed 001: accuracy over the last {WINDOW} episodes (mean of {} seeds)",
-                        options.seeds
-                    ),
-                    (FONT_FAMILY, 24),
-                )
-                .margin(16)
-                .margin_right(32)
-                .x_label_area_size(52)
-                .y_label_area_size(64)
-                .build_cartesian_2d(0.0..episodes as f64, 0.0..100.0)?;
+    Ok(render_png(path, (width, height), |root: &PlotArea<'_>| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "Seed 001: accuracy over the last {WINDOW} episodes (mean of {} seeds)",
+                    options.seeds
+                ),
+                (FONT_FAMILY, 24),
+            )
+            .margin(16)
+            .margin_right(32)
+            .x_label_area_size(52)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..episodes as f64, 0.0..100.0)?;
+        chart
+            .configure_mesh()
+            .x_desc("training episode")
+            .y_desc("accuracy (%)")
+            .x_label_formatter(&|x: &f64| format!("{}", x.round() as i64))
+            .y_label_formatter(&|y: &f64| format!("{}", y.round() as i64))
+            .axis_desc_style((FONT_FAMILY, 18))
+            .label_style((FONT_FAMILY, 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (c, cell) in options.cells.iter().enumerate() {
+            let colour = COLOURS[c % COLOURS.len()];
             chart
-                .configure_mesh()
-                .x_desc("training episode")
-                .y_desc("accuracy (%)")
-                .x_label_formatter(&|x: &f64| format!("{}", x.round() as i64))
-                .y_label_formatter(&|y: &f64| format!("{}", y.round() as i64))
-                .axis_desc_style((FONT_FAMILY, 18))
-                .label_style((FONT_FAMILY, 15))
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()?;
-            for (c, cell) in options.cells.iter().enumerate() {
-                let colour = COLOURS[c % COLOURS.len()];
-                chart
-                    .draw_series(LineSeries::new(curves[c].iter().copied(), colour.stroke_width(2)))?
-                    .label(format!("{} / {}", cell.task, cell.reward))
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                    });
-                let target = cell.target * 100.0;
-                chart.draw_series(LineSeries::new(
-                    [(0.0, target), (episodes as f64, target)],
-                    colour.mix(0.35).stroke_width(1),
-                ))?;
-            }
-            chart
-                .configure_series_labels()
-                .label_font((FONT_FAMILY, 15))
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
-            root.present()?;
-            Ok(())
-        };
-        draw().map_err(|e| plot_error(e.to_string()))?;
-    }
-    let mut png = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut png)
-        .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
-        .map_err(|e| plot_error(e.to_string()))?;
-    write_atomic(path, &png)?;
-    Ok(())
+                .draw_series(LineSeries::new(curves[c].iter().copied(), colour.stroke_width(2)))?
+                .label(format!("{} / {}", cell.task, cell.reward))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            let target = cell.target * 100.0;
+            chart.draw_series(LineSeries::new(
+                [(0.0, target), (episodes as f64, target)],
+                colour.mix(0.35).stroke_width(1),
+            ))?;
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT_FAMILY, 15))
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    })?)
 }
 
 /// `robobo-lab repro seed001` options.
