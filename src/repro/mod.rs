@@ -553,6 +553,13 @@ fn write_outputs(
     Ok(files)
 }
 
+/// Writes a Markdown table's header row and its separator: `columns` are separated by ` | `.
+fn table_head(md: &mut String, columns: &str) {
+    let count = columns.split(" | ").count();
+    let _ = writeln!(md, "| {columns} |");
+    let _ = writeln!(md, "|{}", " --- |".repeat(count));
+}
+
 /// The Markdown report: the tables and the seed's figures beside them.
 pub fn markdown(report: &Seed000Report, options: &Seed000Options) -> String {
     let mut md = String::new();
@@ -563,11 +570,10 @@ pub fn markdown(report: &Seed000Report, options: &Seed000Options) -> String {
         options.trials, options.budget_seconds, options.gamma, options.seed
     );
     let _ = writeln!(md, "## Learned pick-up time per design\n");
-    let _ = writeln!(
-        md,
-        "| design | reward s/step | trials | intact | mean (s) | variance (s^2) | min (s) | max (s) | practice attempts |"
+    table_head(
+        &mut md,
+        "design | reward s/step | trials | intact | mean (s) | variance (s^2) | min (s) | max (s) | practice attempts",
     );
-    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for (d, design) in report.designs.iter().zip(&options.designs) {
         let _ = writeln!(
             md,
@@ -587,11 +593,10 @@ pub fn markdown(report: &Seed000Report, options: &Seed000Options) -> String {
         md,
         "\n## Tests (seed: equal means at 99%; F = 4.6 and 25.3, variances differ at 98%)\n"
     );
-    let _ = writeln!(
-        md,
-        "| a | b | Welch t | p | means differ (99%) | F = var(a)/var(b) | p | variances differ (98%) |"
+    table_head(
+        &mut md,
+        "a | b | Welch t | p | means differ (99%) | F = var(a)/var(b) | p | variances differ (98%)",
     );
-    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- |");
     for c in &report.comparisons {
         let _ = writeln!(
             md,
@@ -610,12 +615,13 @@ pub fn markdown(report: &Seed000Report, options: &Seed000Options) -> String {
         md,
         "\n## Budget sweep: the first design against the others, with its own reward cost and an equal one\n"
     );
-    let _ = writeln!(
-        md,
-        "| budget (s) | {} reward s/step | against | practice attempts | variances | F (p) | Welch p |",
-        options.designs[0].name
+    table_head(
+        &mut md,
+        &format!(
+            "budget (s) | {} reward s/step | against | practice attempts | variances | F (p) | Welch p",
+            options.designs[0].name
+        ),
     );
-    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- |");
     for row in &report.sweep {
         for c in &row.comparisons {
             let find = |name: &str| row.designs.iter().find(|d| d.design == name);
@@ -641,11 +647,10 @@ pub fn markdown(report: &Seed000Report, options: &Seed000Options) -> String {
         md,
         "\n## Complexity: the split's extra state against the combined reward's cost (ns)\n"
     );
-    let _ = writeln!(
-        md,
-        "| N | solve N | solve N+1 | split cost | reward x1 | reward x N visits | reward + N^2 | reward + N^3 |"
+    table_head(
+        &mut md,
+        "N | solve N | solve N+1 | split cost | reward x1 | reward x N visits | reward + N^2 | reward + N^3",
     );
-    let _ = writeln!(md, "| --- | --- | --- | --- | --- | --- | --- | --- |");
     for r in &report.complexity {
         let _ = writeln!(
             md,
