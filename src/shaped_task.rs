@@ -1,6 +1,7 @@
 //! The one place the three libraries meet: a Robobo task whose reward comes from a reward machine, seen
 //! by the agent as an [`agent::Environment`].
 
+use agent::Dqn;
 use reward_fsm::{BoundMachine, Machine, StepError};
 use robobo_sim::{Env, EpisodeMetrics, SimError, Task};
 
@@ -46,6 +47,8 @@ pub struct ShapedTask {
     machine: BoundMachine,
     phase_observation: bool,
     observation: Vec<f32>,
+    /// `(frames, height, width)` when the observation is the camera's stacked frames and nothing else.
+    image: Option<(usize, usize, usize)>,
     end: EpisodeEnd,
 }
 
@@ -69,15 +72,46 @@ impl ShapedTask {
                 cause: source,
             })?;
         let len = env.observation_len() + if phase_observation { bound.num_phases() } else { 0 };
+        let image = task.pixel_shape().filter(|&(c, h, w)| c * h * w == len);
         let mut shaped = Self {
             env,
             machine: bound,
             phase_observation,
             observation: vec![0.0; len],
+            image,
             end: EpisodeEnd::Running,
         };
         shaped.refresh_observation();
         Ok(shaped)
+    }
+
+    /// A fresh DQN for this task from `config`, seeded `seed`: on the flat observation, or through the
+    /// config's convolutions when it has some, which needs an observation of stacked camera frames
+    /// only (a task whose `observation` is just `Pixels`, without the phase one-hot). `context` (the
+    /// run's name) prefixes errors.
+    pub fn new_agent(
+        &self,
+        config: &agent::DqnConfig,
+        seed: u64,
+        context: &str,
+    ) -> Result<Dqn, crate::Error> {
+        let wrap = |source| crate::Error::Agent {
+            context: context.to_string(),
+            cause: source,
+        };
+        let actions = agent::Environment::num_actions(self);
+        if config.conv_layers.is_empty() {
+            return Dqn::new(self.observation.len(), actions, config, seed).map_err(wrap);
+        }
+        let Some(image) = self.image else {
+            return Err(crate::Error::Invalid(format!(
+                "{context}: the agent's conv_layers need an observation of camera frames only \
+                 (`observation: [Pixels(frames: 4)]` in the task, no phase observation); this one has \
+                 {} values",
+                self.observation.len()
+            )));
+        };
+        Dqn::for_images(image, actions, config, seed).map_err(wrap)
     }
 
     /// The simulator, for its metrics and rendering.

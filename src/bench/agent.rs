@@ -11,8 +11,10 @@
 //!   (no thread pool), hand-written back-propagation, clip and Adam as single loops.
 //! - acting: candle forward + argmax; the agent's kernel forward on a batch of one; the agent's plain
 //!   forward from the flat weights (what `act_greedy` uses); a batched choice for 16 observations.
-//! - `cnn_4x64x64`: seed 001's convolutional Q-network ([`agent::ConvDqn`], candle's tensor API) on 4
-//!   stacked 64 x 64 frames: updates per second at batch 32 and microseconds per greedy action.
+//! - `cnn_4x64x64`: seed 001's convolutional Q-network (`scenarios/agents/seed001/cnn.ron`'s layers)
+//!   on 4 stacked 64 x 64 frames, batch 32: `candle` is candle's `Conv2d` + autograd + `AdamW`
+//!   ([`CandleReference`]), `fused` the agent's own step (im2col + the single-threaded kernel,
+//!   hand-written backward); updates per second and microseconds per greedy action of each.
 
 use std::time::Instant;
 
@@ -142,7 +144,7 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     })?;
 
     // Seed 001's pixel CNN (scenarios/agents/seed001/cnn.ron's layers): 4 x 64 x 64 frames, batch 32.
-    let (cnn_ups, cnn_act) = cnn_figures(runs, &mut rng)?;
+    let cnn = cnn_figures(runs, &mut rng)?;
 
     let threads = std::env::var("RAYON_NUM_THREADS")
         .ok()
@@ -159,14 +161,37 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         Figure::new("agent plain_forward act_us", plain_act, "us/action"),
         Figure::new("agent batched_16 act_us", batched_act, "us/action"),
         Figure::new("agent plain_vs_candle act speedup", candle_act / plain_act, "x"),
-        Figure::new("agent cnn_4x64x64 updates_per_s", cnn_ups, "updates/s"),
-        Figure::new("agent cnn_4x64x64 act_us", cnn_act, "us/action"),
+        Figure::new(
+            "agent cnn_4x64x64 candle updates_per_s",
+            cnn.candle_ups,
+            "updates/s",
+        ),
+        Figure::new(
+            "agent cnn_4x64x64 fused updates_per_s",
+            cnn.fused_ups,
+            "updates/s",
+        ),
+        Figure::new(
+            "agent cnn_4x64x64 fused_vs_candle speedup",
+            cnn.fused_ups / cnn.candle_ups,
+            "x",
+        ),
+        Figure::new("agent cnn_4x64x64 candle act_us", cnn.candle_act, "us/action"),
+        Figure::new("agent cnn_4x64x64 fused act_us", cnn.fused_act, "us/action"),
     ])
 }
 
+/// The convolutional network's figures, candle's and the agent's own.
+struct CnnFigures {
+    candle_ups: f64,
+    fused_ups: f64,
+    candle_act: f64,
+    fused_act: f64,
+}
+
 /// Updates per second (batch 32) and microseconds per greedy action of the convolutional Q-network on
-/// 4 stacked 64 x 64 frames, 5 actions.
-fn cnn_figures(runs: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<(f64, f64)> {
+/// 4 stacked 64 x 64 frames, 5 actions, candle's way and the agent's.
+fn cnn_figures(runs: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<CnnFigures> {
     const FRAME_LEN: usize = 4 * 64 * 64;
     const CNN_BATCH: usize = 32;
     let layer = |channels| agent::ConvLayer {
@@ -174,15 +199,14 @@ fn cnn_figures(runs: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<(f64, f64)> 
         kernel: 5,
         stride: 2,
     };
-    let config = agent::ConvDqnConfig {
+    let config = DqnConfig {
         conv_layers: vec![layer(16), layer(32), layer(32)],
-        dqn: DqnConfig {
-            hidden_sizes: vec![],
-            batch_size: CNN_BATCH,
-            ..DqnConfig::default()
-        },
+        hidden_sizes: vec![],
+        batch_size: CNN_BATCH,
+        ..DqnConfig::default()
     };
-    let mut cnn = agent::ConvDqn::new((4, 64, 64), NUM_ACTIONS, &config, 1)?;
+    let mut fused = Dqn::for_images((4, 64, 64), NUM_ACTIONS, &config, 1)?;
+    let mut candle = CandleReference::from_dqn(&fused)?;
     let frames =
         |rng: &mut ChaCha8Rng, n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(0.0..1.0)).collect() };
     let batches: Vec<Batch> = (0..4)
@@ -197,11 +221,16 @@ fn cnn_figures(runs: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<(f64, f64)> 
         })
         .collect();
     let observations: Vec<Vec<f32>> = (0..8).map(|_| frames(rng, FRAME_LEN)).collect();
-    let ups = median_result(runs, || {
-        updates_per_s(10, &batches, |b| Ok(cnn.train_on_batch(b)?))
-    })?;
-    let act = median_result(runs, || {
-        micros_per_action(50, &observations, |o| Ok(cnn.act_greedy(o)?))
-    })?;
-    Ok((ups, act))
+    Ok(CnnFigures {
+        candle_ups: median_result(runs, || updates_per_s(8, &batches, |b| Ok(candle.update(b)?)))?,
+        fused_ups: median_result(runs, || {
+            updates_per_s(40, &batches, |b| Ok(fused.train_on_batch(b)?))
+        })?,
+        candle_act: median_result(runs, || {
+            micros_per_action(50, &observations, |o| Ok(candle.act_greedy(o)?))
+        })?,
+        fused_act: median_result(runs, || {
+            micros_per_action(400, &observations, |o| Ok(fused.act_greedy(o)?))
+        })?,
+    })
 }

@@ -251,13 +251,7 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
         setup.agent.gamma,
         setup.key.reward.phase_observation,
     )?;
-    let mut dqn = Dqn::new(
-        env.observation_len(),
-        env.num_actions(),
-        &setup.agent,
-        setup.key.seed,
-    )
-    .map_err(agent_error(&id))?;
+    let mut dqn = env.new_agent(&setup.agent, setup.key.seed, &id)?;
 
     let term_names: Vec<String> = setup.machine.term_names().to_vec();
     let phase_names: Vec<String> = setup.machine.phase_names().map(str::to_string).collect();

@@ -16,7 +16,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use agent::{ConvDqn, ConvDqnConfig, Dqn, DqnConfig};
+use agent::DqnConfig;
 use plotters::prelude::*;
 use reward_fsm::Machine;
 use robobo_sim::Task;
@@ -96,8 +96,8 @@ pub struct Seed001Options {
     /// stagnation penalty.
     pub cells: Vec<Cell>,
     /// Learn from pixels: the tasks' `_pixels` files (4 stacked 64 x 64 grayscale frames) and the
-    /// convolutional agent, whose settings `agent` then names (a [`agent::ConvDqnConfig`]). Default
-    /// false: the feature MLP.
+    /// convolutional agent, whose settings `agent` then names (with `conv_layers`). Default false: the
+    /// feature MLP.
     pub pixels: bool,
 }
 
@@ -222,61 +222,21 @@ pub fn rolling_accuracy(successes: &[bool], window: usize) -> Vec<f64> {
     out
 }
 
-/// The agent settings: the feature MLP's or the pixel CNN's.
-#[derive(Debug, Clone, PartialEq)]
-pub enum AgentConfig {
-    /// [`agent::Dqn`] on the task's feature vector.
-    Mlp(DqnConfig),
-    /// [`agent::ConvDqn`] on the task's stacked frames.
-    Cnn(ConvDqnConfig),
-}
-
-impl AgentConfig {
-    fn gamma(&self) -> f64 {
-        match self {
-            AgentConfig::Mlp(c) => c.gamma,
-            AgentConfig::Cnn(c) => c.dqn.gamma,
-        }
-    }
-}
-
-enum Learner {
-    Mlp(Box<Dqn>),
-    Cnn(Box<ConvDqn>),
-}
-
 /// Trains one run: `episodes` episodes of `machine` on `task`, the agent seeded `seed`; returns every
 /// training episode and the greedy policy's success rate on the evaluation worlds afterwards.
 pub fn train_run(
     task: &Task,
     machine: &Machine,
-    config: &AgentConfig,
+    config: &DqnConfig,
     seed: u64,
     episodes: usize,
 ) -> Result<(Vec<EpisodeRecord>, f64), Seed001Error> {
-    let mut env = ShapedTask::new(task, machine, config.gamma(), false)?;
-    let actions = agent::Environment::num_actions(&env);
-    let mut learner = match config {
-        AgentConfig::Mlp(c) => Learner::Mlp(Box::new(Dqn::new(
-            agent::Environment::observation_len(&env),
-            actions,
-            c,
-            seed,
-        )?)),
-        AgentConfig::Cnn(c) => {
-            let shape = task
-                .pixel_shape()
-                .ok_or_else(|| bad(format!("{}: the CNN needs a Pixels observation", task.origin)))?;
-            Learner::Cnn(Box::new(ConvDqn::new(shape, actions, c, seed)?))
-        }
-    };
+    let mut env = ShapedTask::new(task, machine, config.gamma, false)?;
+    let mut dqn = env.new_agent(config, seed, &format!("{} seed {seed}", task.origin))?;
     let mut records = Vec::with_capacity(episodes);
     for episode in 0..episodes {
         let episode_seed = episode_seed(seed, episode as u32);
-        let report = match &mut learner {
-            Learner::Mlp(dqn) => dqn.run_episode(&mut env, episode_seed)?,
-            Learner::Cnn(cnn) => cnn.run_episode(&mut env, episode_seed)?,
-        };
+        let report = dqn.run_episode(&mut env, episode_seed)?;
         records.push(EpisodeRecord {
             success: env.metrics().primary > 0.5,
             episode_return: report.episode_return,
@@ -289,10 +249,7 @@ pub fn train_run(
         agent::Environment::reset(&mut env, EVAL_SEED_BASE + k).map_err(Seed001Error::Step)?;
         loop {
             let observation = agent::Environment::observation(&env);
-            let action = match &mut learner {
-                Learner::Mlp(dqn) => dqn.act_greedy(observation)?,
-                Learner::Cnn(cnn) => cnn.act_greedy(observation)?,
-            };
+            let action = dqn.act_greedy(observation)?;
             let step = agent::Environment::step(&mut env, action).map_err(Seed001Error::Step)?;
             if step.terminated || step.truncated {
                 break;
@@ -320,11 +277,7 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Err
     }
     let started = std::time::Instant::now();
     let agent_path = options.scenarios.join(&options.agent);
-    let config = if options.pixels {
-        AgentConfig::Cnn(ConvDqnConfig::from_path(&agent_path)?)
-    } else {
-        AgentConfig::Mlp(DqnConfig::from_path(&agent_path)?)
-    };
+    let config = DqnConfig::from_path(&agent_path)?;
     let suffix = if options.pixels { "_pixels" } else { "" };
     let mut loaded = Vec::new();
     for cell in &options.cells {
@@ -335,7 +288,7 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Err
                 .join(format!("rewards/seed001/{}.ron", cell.reward)),
         )?;
         // Bind once here so a mismatch is reported before any thread starts.
-        ShapedTask::new(&task, &machine, config.gamma(), false)?;
+        ShapedTask::new(&task, &machine, config.gamma, false)?;
         loaded.push((task, machine));
     }
     let jobs: Vec<(usize, u64)> = (0..options.cells.len())

@@ -1,5 +1,6 @@
 //! Checkpoints: a directory with `weights.safetensors` (online and target networks, tensors named
-//! `online.layer{l}.weight` `(out, in)` and `online.layer{l}.bias`, likewise `target.*`) and
+//! `online.layer{l}.weight` `(out, in)` and `online.layer{l}.bias`, convolutions
+//! `online.conv{l}.weight` `(out, in, k, k)` and `online.conv{l}.bias`, likewise `target.*`) and
 //! `agent.ron` (the config, the shapes and the step counters). Adam's moments and the replay buffer
 //! are not saved: a loaded agent acts exactly like the saved one and can be evaluated or trained on.
 
@@ -23,6 +24,9 @@ pub const META_FILE: &str = "agent.ron";
 #[serde(deny_unknown_fields)]
 struct Meta {
     observation_len: usize,
+    /// `(channels, height, width)` for an agent on images ([`Dqn::for_images`]).
+    #[serde(default)]
+    image: Option<(usize, usize, usize)>,
     num_actions: usize,
     total_steps: u64,
     episodes: u64,
@@ -56,18 +60,15 @@ impl Dqn {
         let arch = &self.learner.arch;
         let mut tensors = HashMap::new();
         for (prefix, params) in [("online", &self.learner.online), ("target", &self.learner.target)] {
-            for l in 0..arch.num_layers() {
-                let (n_in, n_out) = arch.layer_dims(l);
-                let w = Tensor::from_slice(&params[arch.weight_range(l)], (n_out, n_in), &Device::Cpu)?;
-                let b = Tensor::from_slice(&params[arch.bias_range(l)], n_out, &Device::Cpu)?;
-                tensors.insert(format!("{prefix}.layer{l}.weight"), w);
-                tensors.insert(format!("{prefix}.layer{l}.bias"), b);
+            for (name, range, dims) in tensor_layout(arch, prefix) {
+                tensors.insert(name, Tensor::from_slice(&params[range], dims, &Device::Cpu)?);
             }
         }
         let weights = dir.join(WEIGHTS_FILE);
         candle_core::safetensors::save(&tensors, &weights)?;
         let meta = Meta {
             observation_len: self.observation_len(),
+            image: arch.image(),
             num_actions: self.num_actions(),
             total_steps: self.total_steps,
             episodes: self.episodes,
@@ -95,36 +96,43 @@ impl Dqn {
             })
         })?;
         meta.config.validate()?;
-        let arch = Architecture::new(meta.observation_len, &meta.config.hidden_sizes, meta.num_actions);
+        let arch = match meta.image {
+            Some(image) => Architecture::with_convs(
+                image,
+                &meta.config.conv_layers,
+                &meta.config.hidden_sizes,
+                meta.num_actions,
+            )?,
+            None => Architecture::new(meta.observation_len, &meta.config.hidden_sizes, meta.num_actions),
+        };
+        if arch.input_len() != meta.observation_len {
+            return Err(checkpoint_error(
+                &meta_path,
+                format!(
+                    "observation_len {} does not match the image {:?}",
+                    meta.observation_len, meta.image
+                ),
+            ));
+        }
         let weights_path: PathBuf = dir.join(WEIGHTS_FILE);
         let tensors = candle_core::safetensors::load(&weights_path, &Device::Cpu)?;
         let read = |prefix: &str| -> Result<Vec<f32>, Error> {
             let mut params = vec![0.0f32; arch.num_params()];
-            for l in 0..arch.num_layers() {
-                let (n_in, n_out) = arch.layer_dims(l);
-                for (name, range, dims) in [
-                    (
-                        format!("{prefix}.layer{l}.weight"),
-                        arch.weight_range(l),
-                        vec![n_out, n_in],
-                    ),
-                    (format!("{prefix}.layer{l}.bias"), arch.bias_range(l), vec![n_out]),
-                ] {
-                    let tensor = tensors
-                        .get(&name)
-                        .ok_or_else(|| checkpoint_error(&weights_path, format!("missing tensor `{name}`")))?;
-                    if tensor.dims() != dims.as_slice() {
-                        return Err(checkpoint_error(
-                            &weights_path,
-                            format!("tensor `{name}` has shape {:?}, expected {dims:?}", tensor.dims()),
-                        ));
-                    }
-                    let values = tensor
-                        .flatten_all()?
-                        .to_dtype(candle_core::DType::F32)?
-                        .to_vec1::<f32>()?;
-                    params[range].copy_from_slice(&values);
+            for (name, range, dims) in tensor_layout(&arch, prefix) {
+                let tensor = tensors
+                    .get(&name)
+                    .ok_or_else(|| checkpoint_error(&weights_path, format!("missing tensor `{name}`")))?;
+                if tensor.dims() != dims.as_slice() {
+                    return Err(checkpoint_error(
+                        &weights_path,
+                        format!("tensor `{name}` has shape {:?}, expected {dims:?}", tensor.dims()),
+                    ));
                 }
+                let values = tensor
+                    .flatten_all()?
+                    .to_dtype(candle_core::DType::F32)?
+                    .to_vec1::<f32>()?;
+                params[range].copy_from_slice(&values);
             }
             Ok(params)
         };
@@ -137,4 +145,32 @@ impl Dqn {
         agent.decay_steps = meta.decay_steps;
         Ok(agent)
     }
+}
+
+/// Every tensor of one network (`prefix` is `online` or `target`): its name, where it lives in the flat
+/// parameters, and its shape.
+fn tensor_layout(arch: &Architecture, prefix: &str) -> Vec<(String, std::ops::Range<usize>, Vec<usize>)> {
+    let mut out = Vec::new();
+    for (l, g) in arch.convs().iter().enumerate() {
+        out.push((
+            format!("{prefix}.conv{l}.weight"),
+            arch.conv_weight_range(l),
+            vec![g.out_channels, g.in_channels, g.kernel, g.kernel],
+        ));
+        out.push((
+            format!("{prefix}.conv{l}.bias"),
+            arch.conv_bias_range(l),
+            vec![g.out_channels],
+        ));
+    }
+    for l in 0..arch.num_layers() {
+        let (n_in, n_out) = arch.layer_dims(l);
+        out.push((
+            format!("{prefix}.layer{l}.weight"),
+            arch.weight_range(l),
+            vec![n_out, n_in],
+        ));
+        out.push((format!("{prefix}.layer{l}.bias"), arch.bias_range(l), vec![n_out]));
+    }
+    out
 }

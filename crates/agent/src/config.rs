@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+use crate::conv::ConvLayer;
 use crate::error::{Error, ErrorKind};
 
 /// Every setting of the DQN. Build one from RON with [`DqnConfig::from_ron_str`] or
@@ -17,7 +18,12 @@ use crate::error::{Error, ErrorKind};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DqnConfig {
-    /// Units of each hidden layer (ReLU after each). Default `[128, 128]` (paper).
+    /// Convolutions in front of the dense layers, for observations that are stacked images (seed 001's
+    /// camera agent; the agent is then built with [`crate::Dqn::for_images`]). Default none: the
+    /// observation goes straight into the dense layers.
+    pub conv_layers: Vec<ConvLayer>,
+    /// Units of each hidden dense layer (ReLU after each). Default `[128, 128]` (paper). May be empty
+    /// after convolutions (their features then go straight to the Q-values).
     pub hidden_sizes: Vec<usize>,
     /// Adam step size. Default `2.5e-4` (CleanRL).
     pub learning_rate: f64,
@@ -109,6 +115,7 @@ pub enum Decay {
 impl Default for DqnConfig {
     fn default() -> Self {
         Self {
+            conv_layers: Vec::new(),
             hidden_sizes: vec![128, 128],
             learning_rate: 2.5e-4,
             adam_beta1: 0.9,
@@ -204,13 +211,23 @@ impl DqnConfig {
     /// Checks every field's range; the error names the field.
     pub fn validate(&self) -> Result<(), Error> {
         let unit = |x: f64| (0.0..=1.0).contains(&x);
-        if self.hidden_sizes.is_empty() || self.hidden_sizes.contains(&0) {
+        if (self.hidden_sizes.is_empty() && self.conv_layers.is_empty()) || self.hidden_sizes.contains(&0) {
             return Err(Error::invalid(
                 "hidden_sizes",
                 format!(
-                    "needs at least one layer and no empty layer, got {:?}",
+                    "needs at least one layer (or convolutions before it) and no empty layer, got {:?}",
                     self.hidden_sizes
                 ),
+            ));
+        }
+        if let Some(layer) = self
+            .conv_layers
+            .iter()
+            .find(|l| l.channels == 0 || l.kernel == 0 || l.stride == 0)
+        {
+            return Err(Error::invalid(
+                "conv_layers",
+                format!("channels, kernel and stride must be at least 1, got {layer:?}"),
             ));
         }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {

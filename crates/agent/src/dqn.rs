@@ -40,6 +40,8 @@ pub struct Dqn {
     scratch: [Vec<f32>; 2],
     current_observation: Vec<f32>,
     batch_acts: Activations,
+    /// A batch of one, for acting through convolutions (the MLP acts through [`forward_one`]).
+    one_acts: Activations,
 }
 
 /// What one episode did; the environment's own task metrics are read from the environment itself.
@@ -80,6 +82,13 @@ impl Dqn {
         seed: u64,
     ) -> Result<Self, Error> {
         config.validate()?;
+        if !config.conv_layers.is_empty() {
+            return Err(Error::invalid(
+                "conv_layers",
+                "convolutions need image observations: build the agent with Dqn::for_images and the \
+                 observation's (channels, height, width)",
+            ));
+        }
         if observation_len == 0 {
             return Err(Error::shape("observation length (at least)", 1, 0));
         }
@@ -87,6 +96,27 @@ impl Dqn {
             return Err(Error::shape("number of actions (at least)", 1, 0));
         }
         let arch = Architecture::new(observation_len, &config.hidden_sizes, num_actions);
+        let params = arch.init_params(&mut stream(seed, INIT_STREAM));
+        Ok(Self::from_parts(config.clone(), arch, params, seed))
+    }
+
+    /// A fresh agent for observations that are `image = (channels, height, width)` stacked frames
+    /// (channels first, flattened row-major), through the config's `conv_layers` (none is allowed: an
+    /// MLP on the pixels) and then its dense layers. Seeded as [`Dqn::new`].
+    pub fn for_images(
+        image: (usize, usize, usize),
+        num_actions: usize,
+        config: &DqnConfig,
+        seed: u64,
+    ) -> Result<Self, Error> {
+        config.validate()?;
+        if image.0 * image.1 * image.2 == 0 {
+            return Err(Error::shape("image size (at least)", 1, 0));
+        }
+        if num_actions == 0 {
+            return Err(Error::shape("number of actions (at least)", 1, 0));
+        }
+        let arch = Architecture::with_convs(image, &config.conv_layers, &config.hidden_sizes, num_actions)?;
         let params = arch.init_params(&mut stream(seed, INIT_STREAM));
         Ok(Self::from_parts(config.clone(), arch, params, seed))
     }
@@ -106,6 +136,7 @@ impl Dqn {
             scratch: [vec![0.0; widest], vec![0.0; widest]],
             current_observation: vec![0.0; observation_len],
             batch_acts: Activations::new(&arch, 0),
+            one_acts: Activations::new(&arch, if arch.convs().is_empty() { 0 } else { 1 }),
             learner: Learner::new(arch, params, &config),
             config,
         }
@@ -114,6 +145,17 @@ impl Dqn {
     /// The settings.
     pub fn config(&self) -> &DqnConfig {
         &self.config
+    }
+
+    /// The image shape `(channels, height, width)` of the observations, for an agent built with
+    /// [`Dqn::for_images`].
+    pub fn image_shape(&self) -> Option<(usize, usize, usize)> {
+        self.learner.arch.image()
+    }
+
+    /// Number of trainable parameters (of the online network).
+    pub fn num_params(&self) -> usize {
+        self.learner.arch.num_params()
     }
 
     /// Length of the observations the agent takes.
@@ -176,6 +218,11 @@ impl Dqn {
     /// The online network's Q-values for one observation.
     pub fn q_values(&mut self, observation: &[f32]) -> Result<&[f32], Error> {
         self.check_observation(observation)?;
+        if !self.learner.arch.convs().is_empty() {
+            self.one_acts.input_mut().copy_from_slice(observation);
+            self.learner.online_q_batch(&mut self.one_acts)?;
+            return Ok(self.one_acts.output());
+        }
         Ok(forward_one(
             &self.learner.arch,
             &self.learner.online,

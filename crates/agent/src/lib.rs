@@ -13,9 +13,11 @@
 //!   (safetensors + RON).
 //! - [`CandleReference`]: the same update written the straightforward candle way, the yardstick the
 //!   fused training step is tested and benchmarked against.
-//! - [`ConvDqn`]: seed 001's pixel agent, a convolutional Q-network (`candle_nn::Conv2d` layers, then
-//!   fully connected ones) on stacked frames with the same DQN schedule, settings in RON
-//!   ([`ConvDqnConfig`]). It runs on candle's tensor API, which uses rayon's pool for its products.
+//! - Pixels (seed 001's camera agent): with [`DqnConfig::conv_layers`] ([`ConvLayer`]) and
+//!   [`Dqn::for_images`], the same agent puts convolutions + ReLU in front of its dense layers, for
+//!   observations that are stacked frames `(channels, height, width)`. They run as im2col + the same
+//!   single-threaded matrix kernel, with a hand-written backward pass checked against candle's
+//!   `Conv2d` autograd.
 //! - Seed 000's tabular learner: [`FiniteMdp`], [`explore`] (uniform random actions within a [`Budget`]),
 //!   [`TabularModel`] (counts for P, means for r), [`policy_iteration`] (exact evaluation by
 //!   [`solve_markov_reward`]).
@@ -76,11 +78,13 @@ mod replay;
 mod tabular;
 
 #[cfg(test)]
+mod conv_tests;
+#[cfg(test)]
 mod tests;
 
 pub use checkpoint::{META_FILE, WEIGHTS_FILE};
 pub use config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
-pub use conv::{ConvDqn, ConvDqnConfig, ConvLayer};
+pub use conv::ConvLayer;
 pub use dqn::{Dqn, EpisodeReport};
 pub use env::{EnvStep, Environment};
 pub use error::{Error, ErrorKind};

@@ -1,49 +1,124 @@
-//! The Q-network: an MLP `obs -> hidden... -> n_actions` with ReLU, its parameters in one flat vector
-//! (`[W0, b0, W1, b1, ...]`, each `W` row-major `(out, in)` like `candle_nn::Linear`), so the optimiser,
-//! the gradient clip and the target-network update are single loops over one slice.
+//! The Q-network: optional convolutions (for stacked-frame observations, see [`crate::conv`]) then an
+//! MLP `features -> hidden... -> n_actions` with ReLU, its parameters in one flat vector (each
+//! convolution's `(out, in, k, k)` weight and bias, then `[W0, b0, W1, b1, ...]`, each `W` row-major
+//! `(out, in)` like `candle_nn::Linear`), so the optimiser, the gradient clip and the target-network
+//! update are single loops over one slice.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::conv::{ConvGeometry, ConvLayer};
 use crate::error::Error;
 use crate::kernels::{MatRef, matmul};
 
-/// The shape of an MLP and where each layer's parameters live in the flat vector.
+/// The shape of a network and where each layer's parameters live in the flat vector.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Architecture {
-    /// Layer widths, input first, output last.
+    /// The observation's image shape `(channels, height, width)` when it starts with convolutions.
+    image: Option<(usize, usize, usize)>,
+    convs: Vec<ConvGeometry>,
+    /// Offset of each convolution's weight; its bias follows it.
+    conv_offsets: Vec<usize>,
+    /// Dense layer widths, the (flattened) features first, output last.
     sizes: Vec<usize>,
-    /// Offset of each layer's weight matrix; its bias follows it.
+    /// Offset of each dense layer's weight matrix; its bias follows it.
     offsets: Vec<usize>,
     len: usize,
 }
 
 impl Architecture {
+    /// An MLP on flat observations.
     pub fn new(observation_len: usize, hidden: &[usize], num_actions: usize) -> Self {
+        Self::build(None, Vec::new(), observation_len, hidden, num_actions)
+    }
+
+    /// Convolutions on `(channels, height, width)` images, then the MLP on their flattened output.
+    pub fn with_convs(
+        image: (usize, usize, usize),
+        conv_layers: &[ConvLayer],
+        hidden: &[usize],
+        num_actions: usize,
+    ) -> Result<Self, Error> {
+        let mut convs = Vec::with_capacity(conv_layers.len());
+        let mut shape = image;
+        for &layer in conv_layers {
+            let g = ConvGeometry::new(shape, layer)?;
+            shape = g.output_shape();
+            convs.push(g);
+        }
+        let features = shape.0 * shape.1 * shape.2;
+        Ok(Self::build(Some(image), convs, features, hidden, num_actions))
+    }
+
+    fn build(
+        image: Option<(usize, usize, usize)>,
+        convs: Vec<ConvGeometry>,
+        features: usize,
+        hidden: &[usize],
+        num_actions: usize,
+    ) -> Self {
+        let mut len = 0;
+        let mut conv_offsets = Vec::with_capacity(convs.len());
+        for g in &convs {
+            conv_offsets.push(len);
+            len += g.weight_len() + g.out_channels;
+        }
         let mut sizes = Vec::with_capacity(hidden.len() + 2);
-        sizes.push(observation_len);
+        sizes.push(features);
         sizes.extend_from_slice(hidden);
         sizes.push(num_actions);
         let mut offsets = Vec::with_capacity(sizes.len() - 1);
-        let mut len = 0;
         for pair in sizes.windows(2) {
             offsets.push(len);
             len += pair[0] * pair[1] + pair[1];
         }
-        Self { sizes, offsets, len }
+        Self {
+            image,
+            convs,
+            conv_offsets,
+            sizes,
+            offsets,
+            len,
+        }
     }
 
-    /// Layer widths, input first.
+    /// Dense layer widths, the features first.
     pub fn sizes(&self) -> &[usize] {
         &self.sizes
     }
 
+    /// The image shape of the observations, when the network starts with convolutions.
+    pub fn image(&self) -> Option<(usize, usize, usize)> {
+        self.image
+    }
+
+    /// The convolutions, input first.
+    pub fn convs(&self) -> &[ConvGeometry] {
+        &self.convs
+    }
+
+    /// Range of convolution `l`'s weight in the flat vector.
+    pub fn conv_weight_range(&self, l: usize) -> std::ops::Range<usize> {
+        self.conv_offsets[l]..self.conv_offsets[l] + self.convs[l].weight_len()
+    }
+
+    /// Range of convolution `l`'s bias in the flat vector.
+    pub fn conv_bias_range(&self, l: usize) -> std::ops::Range<usize> {
+        let start = self.conv_weight_range(l).end;
+        start..start + self.convs[l].out_channels
+    }
+
+    /// Number of dense layers.
     pub fn num_layers(&self) -> usize {
         self.offsets.len()
     }
 
+    /// Length of one observation.
     pub fn input_len(&self) -> usize {
-        self.sizes[0]
+        match self.convs.first() {
+            Some(g) => g.input_len(),
+            None => self.sizes[0],
+        }
     }
 
     pub fn output_len(&self) -> usize {
@@ -55,32 +130,40 @@ impl Architecture {
         self.len
     }
 
-    /// `(inputs, outputs)` of layer `l`.
+    /// `(inputs, outputs)` of dense layer `l`.
     pub fn layer_dims(&self, l: usize) -> (usize, usize) {
         (self.sizes[l], self.sizes[l + 1])
     }
 
-    /// Range of layer `l`'s weight matrix in the flat vector.
+    /// Range of dense layer `l`'s weight matrix in the flat vector.
     pub fn weight_range(&self, l: usize) -> std::ops::Range<usize> {
         let (i, o) = self.layer_dims(l);
         self.offsets[l]..self.offsets[l] + i * o
     }
 
-    /// Range of layer `l`'s bias in the flat vector.
+    /// Range of dense layer `l`'s bias in the flat vector.
     pub fn bias_range(&self, l: usize) -> std::ops::Range<usize> {
         let (i, o) = self.layer_dims(l);
         let start = self.offsets[l] + i * o;
         start..start + o
     }
 
-    /// PyTorch's default `nn.Linear` initialisation: weights and biases uniform in
-    /// `[-1/sqrt(fan_in), 1/sqrt(fan_in))`, drawn from `rng` layer by layer.
+    /// PyTorch's default `nn.Conv2d` and `nn.Linear` initialisation: weights and biases uniform in
+    /// `[-1/sqrt(fan_in), 1/sqrt(fan_in))`, drawn from `rng` layer by layer, convolutions first.
     pub fn init_params(&self, rng: &mut ChaCha8Rng) -> Vec<f32> {
         let mut params = vec![0.0f32; self.len];
-        for l in 0..self.num_layers() {
-            let (fan_in, _) = self.layer_dims(l);
+        let conv_layers = (0..self.convs.len()).map(|l| {
+            (
+                self.convs[l].patch_len(),
+                self.conv_weight_range(l),
+                self.conv_bias_range(l),
+            )
+        });
+        let dense_layers =
+            (0..self.num_layers()).map(|l| (self.layer_dims(l).0, self.weight_range(l), self.bias_range(l)));
+        for (fan_in, weights, bias) in conv_layers.chain(dense_layers) {
             let bound = 1.0 / (fan_in.max(1) as f32).sqrt();
-            for range in [self.weight_range(l), self.bias_range(l)] {
+            for range in [weights, bias] {
                 for p in &mut params[range] {
                     *p = rng.random_range(-bound..bound);
                 }
@@ -93,28 +176,74 @@ impl Architecture {
 /// Activations of one batched forward pass, kept for the backward pass. Buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Activations {
-    /// `layers[0]` is the input, `layers[l + 1]` the output of layer `l` (after ReLU for hidden layers).
+    /// The observations, when the network starts with convolutions (else they are `layers[0]`).
+    images: Vec<f32>,
+    /// Per convolution, the im2col matrices of the batch's images, one after the other.
+    cols: Vec<Vec<f32>>,
+    /// The outputs (after ReLU) of every convolution but the last, whose output is `layers[0]`.
+    conv_out: Vec<Vec<f32>>,
+    /// `layers[0]` is the dense part's input, `layers[l + 1]` the output of dense layer `l` (after ReLU
+    /// for hidden layers).
     pub layers: Vec<Vec<f32>>,
     /// Scratch for back-propagated gradients, two buffers swapped layer by layer.
     grad_a: Vec<f32>,
     grad_b: Vec<f32>,
+    /// Scratch for one image's im2col gradient.
+    grad_cols: Vec<f32>,
     pub batch: usize,
 }
 
 impl Activations {
     pub fn new(arch: &Architecture, batch: usize) -> Self {
-        let widest = arch.sizes().iter().copied().max().unwrap_or(0);
+        let convs = arch.convs();
+        let widest = arch
+            .sizes()
+            .iter()
+            .copied()
+            .chain(convs.iter().map(ConvGeometry::output_len))
+            .max()
+            .unwrap_or(0);
+        let conv_out = match convs.split_last() {
+            Some((_, inner)) => inner.iter().map(|g| vec![0.0; g.output_len() * batch]).collect(),
+            None => Vec::new(),
+        };
         Self {
+            images: vec![
+                0.0;
+                if convs.is_empty() {
+                    0
+                } else {
+                    arch.input_len() * batch
+                }
+            ],
+            cols: convs
+                .iter()
+                .map(|g| vec![0.0; g.patch_len() * g.positions() * batch])
+                .collect(),
+            conv_out,
             layers: arch.sizes().iter().map(|&n| vec![0.0; n * batch]).collect(),
             grad_a: vec![0.0; widest * batch],
             grad_b: vec![0.0; widest * batch],
+            grad_cols: vec![
+                0.0;
+                convs
+                    .iter()
+                    .skip(1)
+                    .map(|g| g.patch_len() * g.positions())
+                    .max()
+                    .unwrap_or(0)
+            ],
             batch,
         }
     }
 
-    /// The input rows, to be filled before [`forward`].
+    /// The input rows (observations), to be filled before [`forward`].
     pub fn input_mut(&mut self) -> &mut [f32] {
-        &mut self.layers[0]
+        if self.cols.is_empty() {
+            &mut self.layers[0]
+        } else {
+            &mut self.images
+        }
     }
 
     /// The network's outputs, `batch x num_actions`, after [`forward`].
@@ -123,12 +252,35 @@ impl Activations {
     }
 }
 
-/// Batched forward pass of the rows in `acts.layers[0]`; fills every later layer.
+/// Batched forward pass of the rows given through [`Activations::input_mut`]; fills every later layer.
 pub(crate) fn forward(arch: &Architecture, params: &[f32], acts: &mut Activations) -> Result<(), Error> {
     if params.len() != arch.num_params() {
         return Err(Error::shape("parameters", arch.num_params(), params.len()));
     }
     let batch = acts.batch;
+    let n_conv = arch.convs().len();
+    for (l, g) in arch.convs().iter().enumerate() {
+        let (n_in, n_out, n_cols) = (g.input_len(), g.output_len(), g.patch_len() * g.positions());
+        let weight = &params[arch.conv_weight_range(l)];
+        let bias = &params[arch.conv_bias_range(l)];
+        let (before, after) = acts.conv_out.split_at_mut(l.min(n_conv - 1));
+        let input: &[f32] = if l == 0 { &acts.images } else { &before[l - 1] };
+        let output: &mut [f32] = if l + 1 == n_conv {
+            &mut acts.layers[0]
+        } else {
+            &mut after[0]
+        };
+        let cols = &mut acts.cols[l];
+        for k in 0..batch {
+            g.forward(
+                weight,
+                bias,
+                &input[k * n_in..(k + 1) * n_in],
+                &mut cols[k * n_cols..(k + 1) * n_cols],
+                &mut output[k * n_out..(k + 1) * n_out],
+            )?;
+        }
+    }
     let last = arch.num_layers() - 1;
     for l in 0..arch.num_layers() {
         let (n_in, n_out) = arch.layer_dims(l);
@@ -155,6 +307,14 @@ pub(crate) fn forward(arch: &Architecture, params: &[f32], acts: &mut Activation
     Ok(())
 }
 
+/// Zeroes the gradient where the ReLU's output `h` was zero. A branch-free select, so the loop
+/// vectorises (a branch per element cost a third of the backward pass).
+fn relu_backward(grad: &mut [f32], h: &[f32]) {
+    for (g, &h) in grad.iter_mut().zip(h) {
+        *g = if h > 0.0 { *g } else { 0.0 };
+    }
+}
+
 /// Back-propagates `grad_output` (`batch x num_actions`, the loss's gradient with respect to the
 /// outputs of the last [`forward`] on `acts`) and writes the parameter gradient into `grads`.
 pub(crate) fn backward(
@@ -172,6 +332,7 @@ pub(crate) fn backward(
     if grad_output.len() != batch * n_last {
         return Err(Error::shape("output gradient", batch * n_last, grad_output.len()));
     }
+    let has_convs = !arch.convs().is_empty();
     acts.grad_a[..batch * n_last].copy_from_slice(grad_output);
     for l in (0..arch.num_layers()).rev() {
         let (n_in, n_out) = arch.layer_dims(l);
@@ -191,8 +352,9 @@ pub(crate) fn backward(
                 *g += d;
             }
         }
-        if l > 0 {
-            // dH (batch x n_in) = dZ (batch x n_out) * W (n_out x n_in), then through the ReLU.
+        if l > 0 || has_convs {
+            // dH (batch x n_in) = dZ (batch x n_out) * W (n_out x n_in), then through the ReLU (the
+            // features are the last convolution's ReLU output).
             let grad_h = &mut acts.grad_b[..batch * n_in];
             matmul(
                 grad_h,
@@ -200,11 +362,34 @@ pub(crate) fn backward(
                 MatRef::row_major(&params[arch.weight_range(l)], n_out, n_in),
                 false,
             )?;
-            // Branch-free select, so the loop vectorises (a branch per element cost a third of
-            // the backward pass).
-            for (g, &h) in grad_h.iter_mut().zip(input) {
-                *g = if h > 0.0 { *g } else { 0.0 };
-            }
+            relu_backward(grad_h, input);
+            std::mem::swap(&mut acts.grad_a, &mut acts.grad_b);
+        }
+    }
+    for (l, g) in arch.convs().iter().enumerate().rev() {
+        let (n_in, n_out, n_cols) = (g.input_len(), g.output_len(), g.patch_len() * g.positions());
+        let weight = &params[arch.conv_weight_range(l)];
+        let (grad_weight, rest) = grads[arch.conv_weight_range(l).start..].split_at_mut(g.weight_len());
+        let grad_bias = &mut rest[..g.out_channels];
+        for k in 0..batch {
+            let grad_input = (l > 0).then(|| {
+                (
+                    &mut acts.grad_b[k * n_in..(k + 1) * n_in],
+                    &mut acts.grad_cols[..n_cols],
+                )
+            });
+            g.backward(
+                weight,
+                &acts.grad_a[k * n_out..(k + 1) * n_out],
+                &acts.cols[l][k * n_cols..(k + 1) * n_cols],
+                grad_weight,
+                grad_bias,
+                k > 0,
+                grad_input,
+            )?;
+        }
+        if l > 0 {
+            relu_backward(&mut acts.grad_b[..batch * n_in], &acts.conv_out[l - 1]);
             std::mem::swap(&mut acts.grad_a, &mut acts.grad_b);
         }
     }

@@ -1,5 +1,6 @@
 //! The straightforward candle version of the same DQN update, kept as the reference the fused step is
-//! tested against and as the baseline of `robobo-lab bench agent`: `candle_nn::Linear` layers, the
+//! tested against and as the baseline of `robobo-lab bench agent`: `candle_nn::Conv2d` (when the
+//! network has convolutions) and `candle_nn::Linear` layers, the
 //! target from a forward pass, `candle_nn::loss::huber`, `backward()`, a clip over the `GradStore`,
 //! and `AdamW` with `weight_decay: 0.0` (`Optimizer::step`).
 //!
@@ -7,7 +8,7 @@
 //! measurements and tests, never used inside a run.
 
 use candle_core::{D, DType, Device, Module, Tensor, Var};
-use candle_nn::{AdamW, Linear, Optimizer, ParamsAdamW};
+use candle_nn::{AdamW, Conv2d, Conv2dConfig, Linear, Optimizer, ParamsAdamW};
 
 use crate::config::{DqnConfig, TargetUpdate};
 use crate::dqn::Dqn;
@@ -48,6 +49,19 @@ impl CandleReference {
         let config = agent.config().clone();
         let mut online = Vec::new();
         let mut target = Vec::new();
+        for (l, g) in arch.convs().iter().enumerate() {
+            let shape = (g.out_channels, g.in_channels, g.kernel, g.kernel);
+            let (w, b) = (arch.conv_weight_range(l), arch.conv_bias_range(l));
+            let dev = &Device::Cpu;
+            online.push((
+                Var::from_slice(&agent.parameters()[w.clone()], shape, dev)?,
+                Var::from_slice(&agent.parameters()[b.clone()], g.out_channels, dev)?,
+            ));
+            target.push((
+                Tensor::from_slice(&agent.target_parameters()[w], shape, dev)?,
+                Tensor::from_slice(&agent.target_parameters()[b], g.out_channels, dev)?,
+            ));
+        }
         for l in 0..arch.num_layers() {
             let (n_in, n_out) = arch.layer_dims(l);
             let w = Var::from_slice(
@@ -137,9 +151,27 @@ impl CandleReference {
         Ok(())
     }
 
-    fn mlp(layers: &[(Tensor, Tensor)], input: &Tensor) -> Result<Tensor, Error> {
-        let mut x = input.clone();
+    /// The network on `input` (`rows x observation`): convolutions + ReLU, flattened, then the MLP.
+    fn network(&self, layers: &[(Tensor, Tensor)], input: &Tensor) -> Result<Tensor, Error> {
+        let convs = self.arch.convs();
+        let mut x = match self.arch.image() {
+            Some((c, h, w)) => input.reshape((input.dim(0)?, c, h, w))?,
+            None => input.clone(),
+        };
         for (l, (w, b)) in layers.iter().enumerate() {
+            if l < convs.len() {
+                let config = Conv2dConfig {
+                    stride: convs[l].stride,
+                    ..Conv2dConfig::default()
+                };
+                x = Conv2d::new(w.clone(), Some(b.clone()), config)
+                    .forward(&x)?
+                    .relu()?;
+                if l + 1 == convs.len() {
+                    x = x.flatten_from(1)?;
+                }
+                continue;
+            }
             x = Linear::new(w.clone(), Some(b.clone())).forward(&x)?;
             if l + 1 < layers.len() {
                 x = x.relu()?;
@@ -158,7 +190,8 @@ impl CandleReference {
     /// Online Q-values of `rows` observations (row-major), `rows x num_actions`.
     pub fn q_values(&self, observations: &[f32], rows: usize) -> Result<Vec<f32>, Error> {
         let x = Tensor::from_slice(observations, (rows, self.arch.input_len()), &Device::Cpu)?;
-        Ok(Self::mlp(&self.online_layers(), &x)?
+        Ok(self
+            .network(&self.online_layers(), &x)?
             .flatten_all()?
             .to_vec1::<f32>()?)
     }
@@ -166,7 +199,7 @@ impl CandleReference {
     /// The greedy action for one observation through candle (forward, argmax).
     pub fn act_greedy(&self, observation: &[f32]) -> Result<usize, Error> {
         let x = Tensor::from_slice(observation, (1, self.arch.input_len()), &Device::Cpu)?;
-        let q = Self::mlp(&self.online_layers(), &x)?;
+        let q = self.network(&self.online_layers(), &x)?;
         Ok(q.argmax(D::Minus1)?.flatten_all()?.to_vec1::<u32>()?[0] as usize)
     }
 
@@ -186,16 +219,17 @@ impl CandleReference {
             .collect();
         let not_done = Tensor::from_slice(&not_done, b, dev)?;
 
-        let next_q = Self::mlp(&self.target, &next_obs)?;
+        let next_q = self.network(&self.target, &next_obs)?;
         let next_value = if self.config.double_dqn {
-            let online_next = Self::mlp(&self.online_layers(), &next_obs)?.detach();
+            let online_next = self.network(&self.online_layers(), &next_obs)?.detach();
             let best = online_next.argmax_keepdim(1)?;
             next_q.gather(&best, 1)?.squeeze(1)?
         } else {
             next_q.max(1)?
         };
         let target = (rewards + (next_value * not_done)?.affine(self.config.gamma, 0.0)?)?.detach();
-        let q = Self::mlp(&self.online_layers(), &obs)?
+        let q = self
+            .network(&self.online_layers(), &obs)?
             .gather(&actions, 1)?
             .squeeze(1)?;
         let loss = candle_nn::loss::huber(&q, &target, self.config.huber_delta)?;

@@ -1,0 +1,259 @@
+//! The agent with convolutions: the seed-sized network's shape, the fused step against candle's
+//! `Conv2d` autograd, learning from pixels, checkpoints.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
+use crate::conv::ConvLayer;
+use crate::dqn::{Dqn, stream};
+use crate::env::{EnvStep, Environment};
+use crate::reference::CandleReference;
+use crate::replay::Batch;
+
+fn layer(channels: usize, kernel: usize, stride: usize) -> ConvLayer {
+    ConvLayer {
+        channels,
+        kernel,
+        stride,
+    }
+}
+
+fn config(conv_layers: Vec<ConvLayer>, hidden: Vec<usize>) -> DqnConfig {
+    DqnConfig {
+        conv_layers,
+        hidden_sizes: hidden,
+        learning_rate: 3e-3,
+        batch_size: 32,
+        buffer_size: 2_000,
+        learning_starts: 100,
+        train_frequency: 1,
+        target_update: TargetUpdate::Hard { every_steps: 50 },
+        epsilon: EpsilonSchedule {
+            exploration_episodes: 0,
+            start: 1.0,
+            end: 0.05,
+            decay: Decay::Linear { steps: 300 },
+        },
+        ..DqnConfig::default()
+    }
+}
+
+fn random_batch(rng: &mut ChaCha8Rng, rows: usize, obs_len: usize, actions: u32) -> Batch {
+    Batch {
+        observations: (0..rows * obs_len).map(|_| rng.random_range(0.0..1.0)).collect(),
+        actions: (0..rows).map(|_| rng.random_range(0..actions)).collect(),
+        next_observations: (0..rows * obs_len).map(|_| rng.random_range(0.0..1.0)).collect(),
+        rewards: (0..rows).map(|_| rng.random_range(-3.0..3.0)).collect(),
+        terminated: (0..rows).map(|_| rng.random_bool(0.3)).collect(),
+    }
+}
+
+#[test]
+fn the_seed_sized_network_has_the_hand_counted_parameters() {
+    // 4 x 64 x 64 -> 16 x 30 x 30 -> 32 x 13 x 13 -> 32 x 5 x 5 = 800 -> 5 Q-values.
+    // conv1 16*4*25 + 16 = 1616, conv2 32*16*25 + 32 = 12832, conv3 32*32*25 + 32 = 25632,
+    // head 800*5 + 5 = 4005: 44085.
+    let c = config(vec![layer(16, 5, 2), layer(32, 5, 2), layer(32, 5, 2)], vec![]);
+    let mut agent = Dqn::for_images((4, 64, 64), 5, &c, 0).unwrap();
+    assert_eq!(agent.num_params(), 44_085);
+    assert_eq!(agent.image_shape(), Some((4, 64, 64)));
+    assert_eq!(agent.observation_len(), 4 * 64 * 64);
+    assert_eq!(agent.q_values(&vec![0.5; 4 * 64 * 64]).unwrap().len(), 5);
+    assert!(
+        agent.q_values(&[0.0; 10]).is_err(),
+        "a wrong-sized observation is an error"
+    );
+    // A kernel larger than its input, and convolutions without an image shape, are errors.
+    let too_big = config(vec![layer(4, 9, 1)], vec![]);
+    assert!(Dqn::for_images((1, 8, 8), 2, &too_big, 0).is_err());
+    let err = Dqn::new(64, 2, &c, 0).unwrap_err().to_string();
+    assert!(err.contains("conv_layers"), "{err}");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_network_and_another_seed_another() {
+    let c = config(vec![layer(4, 3, 1)], vec![8]);
+    let obs: Vec<f32> = (0..64).map(|i| i as f32 / 64.0).collect();
+    let q = |seed| {
+        Dqn::for_images((1, 8, 8), 2, &c, seed)
+            .unwrap()
+            .q_values(&obs)
+            .unwrap()
+            .to_vec()
+    };
+    assert_eq!(q(7), q(7));
+    assert_ne!(q(7), q(8));
+}
+
+/// The fused convolution step against candle's `Conv2d` + autograd + `AdamW` on the same weights, for
+/// five steps: losses, every parameter after each step, and the Q-values.
+fn fused_conv_matches_candle(config: DqnConfig, image: (usize, usize, usize), n_act: usize) {
+    let obs_len = image.0 * image.1 * image.2;
+    let mut dqn = Dqn::for_images(image, n_act, &config, 3).unwrap();
+    dqn.learner.target.iter_mut().for_each(|p| *p *= 0.5);
+    let mut reference = CandleReference::from_dqn(&dqn).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for step in 0..5 {
+        let batch = random_batch(&mut rng, config.batch_size, obs_len, n_act as u32);
+        let ours = dqn.train_on_batch(&batch).unwrap();
+        let theirs = reference.update(&batch).unwrap();
+        assert!(
+            (ours - theirs).abs() <= 1e-5 * (1.0 + theirs.abs()),
+            "step {step}: loss {ours} vs candle {theirs}"
+        );
+        let candle = reference.parameters().unwrap();
+        let worst = dqn
+            .parameters()
+            .iter()
+            .zip(&candle)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst <= 1e-5, "step {step}: largest parameter difference {worst}");
+    }
+    let batch = random_batch(&mut rng, 3, obs_len, n_act as u32);
+    let candle_q = reference.q_values(&batch.observations, 3).unwrap();
+    for row in 0..3 {
+        let ours = dqn
+            .q_values(&batch.observations[row * obs_len..(row + 1) * obs_len])
+            .unwrap()
+            .to_vec();
+        for (a, b) in ours.iter().zip(&candle_q[row * n_act..(row + 1) * n_act]) {
+            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "{a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn fused_conv_step_matches_candle_on_two_strided_convolutions_and_a_hidden_layer() {
+    // Stride 2 then 1, odd sizes (3 x 11 x 9 -> 4 x 5 x 4 -> 6 x 3 x 2), a hidden layer of 16.
+    fused_conv_matches_candle(
+        DqnConfig {
+            batch_size: 8,
+            ..config(vec![layer(4, 3, 2), layer(6, 3, 1)], vec![16])
+        },
+        (3, 11, 9),
+        3,
+    );
+}
+
+#[test]
+fn fused_conv_step_matches_candle_on_the_seed_layout_with_double_dqn_and_clipping() {
+    // Three 5 x 5 stride-2 convolutions straight to the Q-values, as scenarios/agents/seed001/cnn.ron,
+    // on 2 x 40 x 40 frames; a tight clip so that it is active.
+    fused_conv_matches_candle(
+        DqnConfig {
+            batch_size: 4,
+            double_dqn: true,
+            max_grad_norm: Some(0.05),
+            learning_rate: 2.5e-4,
+            ..config(vec![layer(8, 5, 2), layer(8, 5, 2), layer(8, 5, 2)], vec![])
+        },
+        (2, 40, 40),
+        5,
+    );
+}
+
+/// One-step episodes: an 8 x 8 image with one bright pixel in the left or the right half; action 0
+/// is right for the left half, action 1 for the right. Reward 1 when right, 0 otherwise.
+struct Halves {
+    obs: Vec<f32>,
+    left: bool,
+}
+
+impl Environment for Halves {
+    type Error = std::convert::Infallible;
+    fn observation_len(&self) -> usize {
+        64
+    }
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64) -> Result<(), Self::Error> {
+        let mut rng = stream(seed, 9);
+        let row = rng.random_range(0..8);
+        let col = rng.random_range(0..4);
+        self.left = rng.random::<bool>();
+        self.obs.fill(0.0);
+        self.obs[row * 8 + if self.left { col } else { 4 + col }] = 1.0;
+        Ok(())
+    }
+    fn observation(&self) -> &[f32] {
+        &self.obs
+    }
+    fn step(&mut self, action: usize) -> Result<EnvStep, Self::Error> {
+        let right = (action == 0) == self.left;
+        Ok(EnvStep {
+            reward: f32::from(u8::from(right)),
+            terminated: true,
+            truncated: false,
+        })
+    }
+}
+
+#[test]
+fn it_learns_which_half_of_the_image_is_lit_and_a_checkpoint_keeps_it() {
+    let c = config(vec![layer(4, 3, 1)], vec![16]);
+    let mut agent = Dqn::for_images((1, 8, 8), 2, &c, 3).unwrap();
+    let mut env = Halves {
+        obs: vec![0.0; 64],
+        left: true,
+    };
+    for episode in 0..600 {
+        agent.run_episode(&mut env, episode).unwrap();
+    }
+    assert!(agent.updates() > 400);
+    let greedy = agent
+        .evaluate(&mut env, &(10_000..10_100).collect::<Vec<_>>())
+        .unwrap();
+    let correct = greedy.iter().filter(|r| r.episode_return == 1.0).count();
+    assert!(correct >= 95, "{correct}/100 greedy choices right");
+
+    let dir = std::env::temp_dir().join(format!("agent-conv-checkpoint-{}", std::process::id()));
+    agent.save(&dir).unwrap();
+    let mut loaded = Dqn::load(&dir, 0).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(loaded.image_shape(), Some((1, 8, 8)));
+    assert_eq!(loaded.parameters(), agent.parameters());
+    assert_eq!(loaded.target_parameters(), agent.target_parameters());
+    for seed in 0..20 {
+        env.reset(seed).unwrap();
+        let obs = env.observation().to_vec();
+        assert_eq!(loaded.q_values(&obs).unwrap(), agent.q_values(&obs).unwrap());
+    }
+}
+
+#[test]
+fn conv_training_is_deterministic_from_the_seed() {
+    let c = config(vec![layer(3, 3, 2)], vec![8]);
+    let run = |seed| {
+        let mut agent = Dqn::for_images((1, 8, 8), 2, &c, seed).unwrap();
+        let mut env = Halves {
+            obs: vec![0.0; 64],
+            left: true,
+        };
+        for episode in 0..200 {
+            agent.run_episode(&mut env, episode).unwrap();
+        }
+        agent.parameters().to_vec()
+    };
+    assert_eq!(run(5), run(5));
+    assert_ne!(run(5), run(6));
+}
+
+#[test]
+fn the_shipped_cnn_settings_load_and_build_the_seed_sized_network() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/agents/seed001/cnn.ron"
+    );
+    let config = DqnConfig::from_path(path).unwrap();
+    assert_eq!(config.conv_layers.len(), 3);
+    assert_eq!(
+        Dqn::for_images((4, 64, 64), 5, &config, 0).unwrap().num_params(),
+        44_085
+    );
+    let bad = "(conv_layers: [(channels: 0, kernel: 3, stride: 1)])";
+    let err = DqnConfig::from_ron_str(bad, "bad.ron").unwrap_err().to_string();
+    assert!(err.contains("conv_layers") && err.contains("bad.ron"), "{err}");
+}
