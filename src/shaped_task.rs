@@ -49,6 +49,8 @@ pub struct ShapedTask {
     observation: Vec<f32>,
     /// `(frames, height, width)` when the observation is the camera's stacked frames and nothing else.
     image: Option<(usize, usize, usize)>,
+    /// The task file, for errors.
+    origin: String,
     end: EpisodeEnd,
 }
 
@@ -79,16 +81,37 @@ impl ShapedTask {
             phase_observation,
             observation: vec![0.0; len],
             image,
+            origin: task.origin.clone(),
             end: EpisodeEnd::Running,
         };
         shaped.refresh_observation();
         Ok(shaped)
     }
 
+    /// Checks that `config`'s network fits this task's observation: convolutions need an observation of
+    /// stacked camera frames only (a task whose `observation` is just `Pixels`, without the phase
+    /// one-hot); returns that image shape, or `None` for a network on the flat observation.
+    pub fn check_agent(
+        &self,
+        config: &agent::DqnConfig,
+    ) -> Result<Option<(usize, usize, usize)>, crate::Error> {
+        if config.conv_layers.is_empty() {
+            return Ok(None);
+        }
+        match self.image {
+            Some(image) => Ok(Some(image)),
+            None => Err(crate::Error::Invalid(format!(
+                "{}: the agent's conv_layers need an observation of camera frames only \
+                 (`observation: [Pixels(frames: 4)]`, no phase observation); this one has {} values",
+                self.origin,
+                self.observation.len()
+            ))),
+        }
+    }
+
     /// A fresh DQN for this task from `config`, seeded `seed`: on the flat observation, or through the
-    /// config's convolutions when it has some, which needs an observation of stacked camera frames
-    /// only (a task whose `observation` is just `Pixels`, without the phase one-hot). `context` (the
-    /// run's name) prefixes errors.
+    /// config's convolutions on the stacked frames (see [`ShapedTask::check_agent`]). `context` (the
+    /// run's name) prefixes the agent's errors.
     pub fn new_agent(
         &self,
         config: &agent::DqnConfig,
@@ -100,18 +123,10 @@ impl ShapedTask {
             cause: source,
         };
         let actions = agent::Environment::num_actions(self);
-        if config.conv_layers.is_empty() {
-            return Dqn::new(self.observation.len(), actions, config, seed).map_err(wrap);
+        match self.check_agent(config)? {
+            Some(image) => Dqn::for_images(image, actions, config, seed).map_err(wrap),
+            None => Dqn::new(self.observation.len(), actions, config, seed).map_err(wrap),
         }
-        let Some(image) = self.image else {
-            return Err(crate::Error::Invalid(format!(
-                "{context}: the agent's conv_layers need an observation of camera frames only \
-                 (`observation: [Pixels(frames: 4)]` in the task, no phase observation); this one has \
-                 {} values",
-                self.observation.len()
-            )));
-        };
-        Dqn::for_images(image, actions, config, seed).map_err(wrap)
     }
 
     /// The simulator, for its metrics and rendering.

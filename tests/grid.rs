@@ -504,3 +504,80 @@ fn shards_run_apart_and_merged_give_the_whole_grid() {
         std::fs::read_to_string(whole.join("summary.csv")).unwrap()
     );
 }
+
+/// A small convolutional agent for the pixel tasks: learning starts after 30 steps, so a few short
+/// episodes make real gradient steps through the convolutions.
+const TINY_CNN: &str = r#"(
+    conv_layers: [(channels: 4, kernel: 8, stride: 4), (channels: 8, kernel: 3, stride: 2)],
+    hidden_sizes: [16],
+    learning_rate: 0.001,
+    batch_size: 8,
+    buffer_size: 300,
+    learning_starts: 30,
+    train_frequency: 2,
+    target_update: Hard(every_steps: 50),
+    epsilon: (exploration_episodes: 1, decay: Linear(steps: 200)),
+)"#;
+
+#[test]
+fn a_pixel_cnn_trains_from_the_cli_reproducibly_and_its_checkpoint_evaluates() {
+    let temp = tempfile::tempdir().unwrap();
+    let agent = preset(temp.path(), "tiny_cnn", TINY_CNN);
+    let out = temp.path().join("px");
+    let train = |out: &Path| {
+        succeed(
+            lab()
+                .args([
+                    "train",
+                    "--task",
+                    "touch_any_pixels",
+                    "--reward",
+                    "seed001/touch_any",
+                ])
+                .arg("--agent")
+                .arg(&agent)
+                .args(["--episodes", "4", "--eval-episodes", "3", "--seed", "2"])
+                .arg("--out")
+                .arg(out),
+        )
+    };
+    train(&out);
+    let run = out.join("runs").join("touch_any_pixels__touch_any__s2");
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["episodes"], 4);
+    let total_steps = result["total_steps"].as_u64().unwrap();
+    assert!(total_steps > 40, "{total_steps} steps: past learning_starts");
+    // The checkpoint holds the convolutions and the image shape it was trained on.
+    let meta = std::fs::read_to_string(run.join("checkpoint/agent.ron")).unwrap();
+    assert!(meta.contains("image: Some((4, 64, 64))"), "{meta}");
+    // `eval` plays the checkpoint greedily on held-out worlds, the same numbers every time.
+    let eval = || {
+        let output = succeed(lab().args(["eval", "--episodes", "3"]).arg(&run));
+        String::from_utf8_lossy(&output.stdout).into_owned()
+    };
+    let first = eval();
+    assert_eq!(first.matches("  seed ").count(), 3, "{first}");
+    assert!(first.contains("mean success "), "{first}");
+    assert_eq!(eval(), first);
+    // The same seed trains to the same numbers.
+    let again = temp.path().join("px_again");
+    train(&again);
+    assert_eq!(results_without_wall_time(&out), results_without_wall_time(&again));
+    // Convolutions on a task whose observation is not only frames are refused before training.
+    let wrong = lab()
+        .args(["train", "--task", "touch_any", "--reward", "seed001/touch_any"])
+        .arg("--agent")
+        .arg(&agent)
+        .arg("--out")
+        .arg(temp.path().join("never"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&wrong.stderr);
+    assert_eq!(wrong.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("touch_any.ron: the agent's conv_layers need"),
+        "{stderr}"
+    );
+    assert!(!temp.path().join("never").exists());
+}

@@ -97,7 +97,8 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
         machines,
         agent,
     };
-    // Binding checks every signal a machine reads against the task's signal table, before any training.
+    // Binding checks every signal a machine reads against the task's signal table, and the agent's
+    // network against the observation, before any training.
     for key in runs_of(&grid.preset)
         .into_iter()
         .filter(|k| k.seed == grid.preset.file.first_seed)
@@ -108,7 +109,8 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
             &setup.machine,
             setup.agent.gamma,
             setup.key.reward.phase_observation,
-        )?;
+        )?
+        .check_agent(&setup.agent)?;
     }
     Ok(grid)
 }
