@@ -88,20 +88,20 @@ impl ShapedTask {
         Ok(shaped)
     }
 
-    /// Checks that `config`'s network fits this task's observation: convolutions need an observation of
+    /// Checks that `config`'s network fits this task's observation: convolutions (and the LSTM) need an observation of
     /// stacked camera frames only (a task whose `observation` is just `Pixels`, without the phase
     /// one-hot); returns that image shape, or `None` for a network on the flat observation.
     pub fn check_agent(
         &self,
         config: &agent::DqnConfig,
     ) -> Result<Option<(usize, usize, usize)>, crate::Error> {
-        if config.conv_layers.is_empty() {
+        if config.conv_layers.is_empty() && config.lstm.is_none() {
             return Ok(None);
         }
         match self.image {
             Some(image) => Ok(Some(image)),
             None => Err(crate::Error::Invalid(format!(
-                "{}: the agent's conv_layers need an observation of camera frames only \
+                "{}: the agent's conv_layers and lstm need an observation of camera frames only \
                  (`observation: [Pixels(frames: 4)]`, no phase observation); this one has {} values",
                 self.origin,
                 self.observation.len()

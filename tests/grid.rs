@@ -576,7 +576,7 @@ fn a_pixel_cnn_trains_from_the_cli_reproducibly_and_its_checkpoint_evaluates() {
     let stderr = String::from_utf8_lossy(&wrong.stderr);
     assert_eq!(wrong.status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("touch_any.ron: the agent's conv_layers need"),
+        stderr.contains("touch_any.ron: the agent's conv_layers and lstm need"),
         "{stderr}"
     );
     assert!(!temp.path().join("never").exists());

@@ -15,6 +15,8 @@
 //!   on 4 stacked 64 x 64 frames, batch 32: `candle` is candle's `Conv2d` + autograd + `AdamW`
 //!   ([`CandleReference`]), `fused` the agent's own step (im2col + the single-threaded kernel,
 //!   hand-written backward); updates per second and microseconds per greedy action of each.
+//! - `cnn_lstm256_4x64x64`: the same convolutions on each frame alone, then an LSTM of 256 over the
+//!   four frames (`agents/seed001/cnn_lstm.ron`), the agent's own step.
 
 use std::time::Instant;
 
@@ -178,11 +180,24 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         ),
         Figure::new("agent cnn_4x64x64 candle act_us", cnn.candle_act, "us/action"),
         Figure::new("agent cnn_4x64x64 fused act_us", cnn.fused_act, "us/action"),
+        Figure::new(
+            "agent cnn_lstm256_4x64x64 fused updates_per_s",
+            cnn.lstm_ups,
+            "updates/s",
+        ),
+        Figure::new(
+            "agent cnn_lstm256_4x64x64 fused act_us",
+            cnn.lstm_act,
+            "us/action",
+        ),
     ])
 }
 
 /// The convolutional network's figures, candle's and the agent's own.
 struct CnnFigures {
+    /// The same network with the LSTM of 256 over the frames (`agents/seed001/cnn_lstm.ron`).
+    lstm_ups: f64,
+    lstm_act: f64,
     candle_ups: f64,
     fused_ups: f64,
     candle_act: f64,
@@ -221,7 +236,18 @@ fn cnn_figures(runs: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<CnnFigures> 
         })
         .collect();
     let observations: Vec<Vec<f32>> = (0..8).map(|_| frames(rng, FRAME_LEN)).collect();
+    let lstm_config = DqnConfig {
+        lstm: Some(256),
+        ..config.clone()
+    };
+    let mut lstm = Dqn::for_images((4, 64, 64), NUM_ACTIONS, &lstm_config, 1)?;
     Ok(CnnFigures {
+        lstm_ups: median_result(runs, || {
+            updates_per_s(12, &batches, |b| Ok(lstm.train_on_batch(b)?))
+        })?,
+        lstm_act: median_result(runs, || {
+            micros_per_action(200, &observations, |o| Ok(lstm.act_greedy(o)?))
+        })?,
         candle_ups: median_result(runs, || updates_per_s(8, &batches, |b| Ok(candle.update(b)?)))?,
         fused_ups: median_result(runs, || {
             updates_per_s(40, &batches, |b| Ok(fused.train_on_batch(b)?))

@@ -1,6 +1,8 @@
 //! Checkpoints: a directory with `weights.safetensors` (online and target networks, tensors named
 //! `online.layer{l}.weight` `(out, in)` and `online.layer{l}.bias`, convolutions
-//! `online.conv{l}.weight` `(out, in, k, k)` and `online.conv{l}.bias`, likewise `target.*`) and
+//! `online.conv{l}.weight` `(out, in, k, k)` and `online.conv{l}.bias`, the LSTM's
+//! `online.lstm.weight_ih` / `weight_hh` / `bias_ih` / `bias_hh` as PyTorch names them, likewise
+//! `target.*`) and
 //! `agent.ron` (the config, the shapes and the step counters). Adam's moments and the replay buffer
 //! are not saved: a loaded agent acts exactly like the saved one and can be evaluated or trained on.
 
@@ -97,9 +99,10 @@ impl Dqn {
         })?;
         meta.config.validate()?;
         let arch = match meta.image {
-            Some(image) => Architecture::with_convs(
+            Some(image) => Architecture::for_images(
                 image,
                 &meta.config.conv_layers,
+                meta.config.lstm,
                 &meta.config.hidden_sizes,
                 meta.num_actions,
             )?,
@@ -162,6 +165,23 @@ fn tensor_layout(arch: &Architecture, prefix: &str) -> Vec<(String, std::ops::Ra
             arch.conv_bias_range(l),
             vec![g.out_channels],
         ));
+    }
+    if let Some(g) = arch.lstm() {
+        // PyTorch's `nn.LSTM` names and shapes.
+        let start = arch.lstm_range().start;
+        let shapes = [
+            ("weight_ih", vec![4 * g.hidden, g.input]),
+            ("weight_hh", vec![4 * g.hidden, g.hidden]),
+            ("bias_ih", vec![4 * g.hidden]),
+            ("bias_hh", vec![4 * g.hidden]),
+        ];
+        for ((name, dims), range) in shapes.into_iter().zip(g.offsets()) {
+            out.push((
+                format!("{prefix}.lstm.{name}"),
+                start + range.start..start + range.end,
+                dims,
+            ));
+        }
     }
     for l in 0..arch.num_layers() {
         let (n_in, n_out) = arch.layer_dims(l);

@@ -22,6 +22,11 @@ pub struct DqnConfig {
     /// camera agent; the agent is then built with [`crate::Dqn::for_images`]). Default none: the
     /// observation goes straight into the dense layers.
     pub conv_layers: Vec<ConvLayer>,
+    /// An LSTM of this many units over the observation's frames (seed 001's optional "LSTM of 256"):
+    /// each frame goes through `conv_layers` on its own and the LSTM reads their features oldest
+    /// first; its last hidden state feeds the dense layers. Needs image observations. Default `None`:
+    /// the frames are the convolutions' input channels.
+    pub lstm: Option<usize>,
     /// Units of each hidden dense layer (ReLU after each). Default `[128, 128]` (paper). May be empty
     /// after convolutions (their features then go straight to the Q-values).
     pub hidden_sizes: Vec<usize>,
@@ -116,6 +121,7 @@ impl Default for DqnConfig {
     fn default() -> Self {
         Self {
             conv_layers: Vec::new(),
+            lstm: None,
             hidden_sizes: vec![128, 128],
             learning_rate: 2.5e-4,
             adam_beta1: 0.9,
@@ -211,7 +217,12 @@ impl DqnConfig {
     /// Checks every field's range; the error names the field.
     pub fn validate(&self) -> Result<(), Error> {
         let unit = |x: f64| (0.0..=1.0).contains(&x);
-        if (self.hidden_sizes.is_empty() && self.conv_layers.is_empty()) || self.hidden_sizes.contains(&0) {
+        if self.lstm == Some(0) {
+            return Err(Error::invalid("lstm", "needs at least one unit, got 0"));
+        }
+        if (self.hidden_sizes.is_empty() && self.conv_layers.is_empty() && self.lstm.is_none())
+            || self.hidden_sizes.contains(&0)
+        {
             return Err(Error::invalid(
                 "hidden_sizes",
                 format!(

@@ -253,7 +253,147 @@ fn the_shipped_cnn_settings_load_and_build_the_seed_sized_network() {
         Dqn::for_images((4, 64, 64), 5, &config, 0).unwrap().num_params(),
         44_085
     );
+    // cnn_lstm.ron is cnn.ron with the LSTM of 256 (the count of the seed-sized LSTM test).
+    let lstm_path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/agents/seed001/cnn_lstm.ron"
+    );
+    let lstm = DqnConfig::from_path(lstm_path).unwrap();
+    assert_eq!(lstm.lstm, Some(256));
+    assert_eq!(
+        DqnConfig {
+            lstm: None,
+            ..lstm.clone()
+        },
+        config
+    );
+    assert_eq!(
+        Dqn::for_images((4, 64, 64), 5, &lstm, 0).unwrap().num_params(),
+        1_123_557
+    );
     let bad = "(conv_layers: [(channels: 0, kernel: 3, stride: 1)])";
     let err = DqnConfig::from_ron_str(bad, "bad.ron").unwrap_err().to_string();
     assert!(err.contains("conv_layers") && err.contains("bad.ron"), "{err}");
+}
+
+#[test]
+fn the_seed_sized_lstm_network_has_the_hand_counted_parameters() {
+    // Each 1 x 64 x 64 frame: conv1 16*1*25 + 16 = 416, conv2 12832, conv3 25632 (800 features);
+    // LSTM of 256: W_ih 1024*800 + W_hh 1024*256 + two biases 2*1024 = 1,083,392; head 256*5 + 5 = 1285.
+    let c = DqnConfig {
+        lstm: Some(256),
+        ..config(vec![layer(16, 5, 2), layer(32, 5, 2), layer(32, 5, 2)], vec![])
+    };
+    let mut agent = Dqn::for_images((4, 64, 64), 5, &c, 0).unwrap();
+    assert_eq!(agent.num_params(), 416 + 12_832 + 25_632 + 1_083_392 + 1_285);
+    assert_eq!(agent.q_values(&vec![0.5; 4 * 64 * 64]).unwrap().len(), 5);
+    let err = Dqn::new(64, 2, &c, 0).unwrap_err().to_string();
+    assert!(err.contains("lstm"), "{err}");
+    let zero = DqnConfig {
+        lstm: Some(0),
+        ..c.clone()
+    };
+    assert!(zero.validate().is_err());
+}
+
+#[test]
+fn fused_lstm_step_matches_candle_after_convolutions() {
+    // 3 frames of 9 x 7, each through a stride-2 convolution (4 x 4 x 3 = 48 features), an LSTM of 6
+    // over the frames, a hidden layer of 5. (The sizes leave no remainder to the stride: candle's
+    // convolution backward returns a wrong-sized input gradient when they do.)
+    fused_conv_matches_candle(
+        DqnConfig {
+            batch_size: 6,
+            lstm: Some(6),
+            ..config(vec![layer(4, 3, 2)], vec![5])
+        },
+        (3, 9, 7),
+        3,
+    );
+}
+
+#[test]
+fn fused_lstm_step_matches_candle_on_raw_frames_with_double_dqn_and_clipping() {
+    // No convolutions: the LSTM of 7 reads 4 frames of 5 x 3 pixels, straight to the Q-values.
+    fused_conv_matches_candle(
+        DqnConfig {
+            batch_size: 5,
+            lstm: Some(7),
+            double_dqn: true,
+            max_grad_norm: Some(0.05),
+            learning_rate: 2.5e-4,
+            ..config(vec![], vec![])
+        },
+        (4, 5, 3),
+        4,
+    );
+}
+
+/// Two-frame episodes in one step: a bright pixel moves left or right between the frames; action 0 is
+/// right when it moved left. Only the order of the frames tells, so the LSTM must read them in order.
+struct Motion {
+    obs: Vec<f32>,
+    moved_left: bool,
+}
+
+impl Environment for Motion {
+    type Error = std::convert::Infallible;
+    fn observation_len(&self) -> usize {
+        2 * 6
+    }
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64) -> Result<(), Self::Error> {
+        let mut rng = stream(seed, 4);
+        let start = rng.random_range(1..5);
+        self.moved_left = rng.random::<bool>();
+        let end = if self.moved_left { start - 1 } else { start + 1 };
+        self.obs.fill(0.0);
+        self.obs[start] = 1.0;
+        self.obs[6 + end] = 1.0;
+        Ok(())
+    }
+    fn observation(&self) -> &[f32] {
+        &self.obs
+    }
+    fn step(&mut self, action: usize) -> Result<EnvStep, Self::Error> {
+        Ok(EnvStep {
+            reward: f32::from(u8::from((action == 0) == self.moved_left)),
+            terminated: true,
+            truncated: false,
+        })
+    }
+}
+
+#[test]
+fn an_lstm_over_the_frames_learns_the_direction_of_motion_and_a_checkpoint_keeps_it() {
+    let c = DqnConfig {
+        lstm: Some(8),
+        ..config(vec![], vec![])
+    };
+    let mut agent = Dqn::for_images((2, 1, 6), 2, &c, 1).unwrap();
+    let mut env = Motion {
+        obs: vec![0.0; 12],
+        moved_left: false,
+    };
+    for episode in 0..800 {
+        agent.run_episode(&mut env, episode).unwrap();
+    }
+    let greedy = agent
+        .evaluate(&mut env, &(20_000..20_100).collect::<Vec<_>>())
+        .unwrap();
+    let correct = greedy.iter().filter(|r| r.episode_return == 1.0).count();
+    assert!(correct >= 95, "{correct}/100 greedy choices right");
+
+    let dir = std::env::temp_dir().join(format!("agent-lstm-checkpoint-{}", std::process::id()));
+    agent.save(&dir).unwrap();
+    let mut loaded = Dqn::load(&dir, 0).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(loaded.parameters(), agent.parameters());
+    for seed in 0..20 {
+        env.reset(seed).unwrap();
+        let obs = env.observation().to_vec();
+        assert_eq!(loaded.q_values(&obs).unwrap(), agent.q_values(&obs).unwrap());
+    }
 }

@@ -40,7 +40,8 @@ pub struct Dqn {
     scratch: [Vec<f32>; 2],
     current_observation: Vec<f32>,
     batch_acts: Activations,
-    /// A batch of one, for acting through convolutions (the MLP acts through [`forward_one`]).
+    /// A batch of one, for acting on images (the MLP on flat observations acts through
+    /// [`forward_one`]).
     one_acts: Activations,
 }
 
@@ -82,11 +83,15 @@ impl Dqn {
         seed: u64,
     ) -> Result<Self, Error> {
         config.validate()?;
-        if !config.conv_layers.is_empty() {
+        if !config.conv_layers.is_empty() || config.lstm.is_some() {
             return Err(Error::invalid(
-                "conv_layers",
-                "convolutions need image observations: build the agent with Dqn::for_images and the \
-                 observation's (channels, height, width)",
+                if config.lstm.is_some() {
+                    "lstm"
+                } else {
+                    "conv_layers"
+                },
+                "convolutions and the LSTM need image observations: build the agent with \
+                 Dqn::for_images and the observation's (channels, height, width)",
             ));
         }
         if observation_len == 0 {
@@ -116,7 +121,13 @@ impl Dqn {
         if num_actions == 0 {
             return Err(Error::shape("number of actions (at least)", 1, 0));
         }
-        let arch = Architecture::with_convs(image, &config.conv_layers, &config.hidden_sizes, num_actions)?;
+        let arch = Architecture::for_images(
+            image,
+            &config.conv_layers,
+            config.lstm,
+            &config.hidden_sizes,
+            num_actions,
+        )?;
         let params = arch.init_params(&mut stream(seed, INIT_STREAM));
         Ok(Self::from_parts(config.clone(), arch, params, seed))
     }
@@ -136,7 +147,7 @@ impl Dqn {
             scratch: [vec![0.0; widest], vec![0.0; widest]],
             current_observation: vec![0.0; observation_len],
             batch_acts: Activations::new(&arch, 0),
-            one_acts: Activations::new(&arch, if arch.convs().is_empty() { 0 } else { 1 }),
+            one_acts: Activations::new(&arch, usize::from(arch.image().is_some())),
             learner: Learner::new(arch, params, &config),
             config,
         }
@@ -218,7 +229,7 @@ impl Dqn {
     /// The online network's Q-values for one observation.
     pub fn q_values(&mut self, observation: &[f32]) -> Result<&[f32], Error> {
         self.check_observation(observation)?;
-        if !self.learner.arch.convs().is_empty() {
+        if self.learner.arch.image().is_some() {
             self.one_acts.input_mut().copy_from_slice(observation);
             self.learner.online_q_batch(&mut self.one_acts)?;
             return Ok(self.one_acts.output());

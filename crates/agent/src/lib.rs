@@ -72,6 +72,7 @@ mod env;
 mod error;
 mod kernels;
 mod learner;
+mod lstm;
 mod network;
 mod reference;
 mod replay;

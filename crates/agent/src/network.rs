@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::conv::{ConvGeometry, ConvLayer};
 use crate::error::Error;
 use crate::kernels::{MatRef, matmul};
+use crate::lstm::{self, LstmActs, LstmGeometry};
 
 /// The shape of a network and where each layer's parameters live in the flat vector.
 #[derive(Debug, Clone, PartialEq)]
@@ -19,6 +20,8 @@ pub(crate) struct Architecture {
     convs: Vec<ConvGeometry>,
     /// Offset of each convolution's weight; its bias follows it.
     conv_offsets: Vec<usize>,
+    /// An LSTM over the frames, after the convolutions, and where its parameters start.
+    lstm: Option<(LstmGeometry, usize)>,
     /// Dense layer widths, the (flattened) features first, output last.
     sizes: Vec<usize>,
     /// Offset of each dense layer's weight matrix; its bias follows it.
@@ -29,30 +32,56 @@ pub(crate) struct Architecture {
 impl Architecture {
     /// An MLP on flat observations.
     pub fn new(observation_len: usize, hidden: &[usize], num_actions: usize) -> Self {
-        Self::build(None, Vec::new(), observation_len, hidden, num_actions)
+        Self::build(None, Vec::new(), None, observation_len, hidden, num_actions)
     }
 
-    /// Convolutions on `(channels, height, width)` images, then the MLP on their flattened output.
-    pub fn with_convs(
+    /// A network on `(channels, height, width)` images: the convolutions (none is allowed) on the
+    /// whole stack, then the MLP on their flattened output. With `lstm: Some(units)` the channels are
+    /// frames instead: each goes through the convolutions alone and an LSTM of `units` reads their
+    /// features oldest first, its last hidden state feeding the MLP.
+    pub fn for_images(
         image: (usize, usize, usize),
         conv_layers: &[ConvLayer],
+        lstm: Option<usize>,
         hidden: &[usize],
         num_actions: usize,
     ) -> Result<Self, Error> {
         let mut convs = Vec::with_capacity(conv_layers.len());
-        let mut shape = image;
+        let mut shape = if lstm.is_some() {
+            (1, image.1, image.2)
+        } else {
+            image
+        };
         for &layer in conv_layers {
             let g = ConvGeometry::new(shape, layer)?;
             shape = g.output_shape();
             convs.push(g);
         }
         let features = shape.0 * shape.1 * shape.2;
-        Ok(Self::build(Some(image), convs, features, hidden, num_actions))
+        let lstm = match lstm {
+            Some(0) => return Err(Error::invalid("lstm", "needs at least one unit")),
+            Some(units) => Some(LstmGeometry {
+                frames: image.0,
+                input: features,
+                hidden: units,
+            }),
+            None => None,
+        };
+        let dense_input = lstm.map_or(features, |l| l.hidden);
+        Ok(Self::build(
+            Some(image),
+            convs,
+            lstm,
+            dense_input,
+            hidden,
+            num_actions,
+        ))
     }
 
     fn build(
         image: Option<(usize, usize, usize)>,
         convs: Vec<ConvGeometry>,
+        lstm: Option<LstmGeometry>,
         features: usize,
         hidden: &[usize],
         num_actions: usize,
@@ -63,6 +92,11 @@ impl Architecture {
             conv_offsets.push(len);
             len += g.weight_len() + g.out_channels;
         }
+        let lstm = lstm.map(|g| {
+            let at = len;
+            len += g.param_len();
+            (g, at)
+        });
         let mut sizes = Vec::with_capacity(hidden.len() + 2);
         sizes.push(features);
         sizes.extend_from_slice(hidden);
@@ -76,6 +110,7 @@ impl Architecture {
             image,
             convs,
             conv_offsets,
+            lstm,
             sizes,
             offsets,
             len,
@@ -97,6 +132,25 @@ impl Architecture {
         &self.convs
     }
 
+    /// The LSTM over the frames, if any.
+    pub fn lstm(&self) -> Option<&LstmGeometry> {
+        self.lstm.as_ref().map(|(g, _)| g)
+    }
+
+    /// Range of the LSTM's parameters in the flat vector (empty without one).
+    pub fn lstm_range(&self) -> std::ops::Range<usize> {
+        match &self.lstm {
+            Some((g, at)) => *at..*at + g.param_len(),
+            None => 0..0,
+        }
+    }
+
+    /// Images per observation that go through the convolutions one by one: the frames with an LSTM,
+    /// else 1 (the whole stack is one image).
+    pub fn images_per_observation(&self) -> usize {
+        self.lstm().map_or(1, |g| g.frames)
+    }
+
     /// Range of convolution `l`'s weight in the flat vector.
     pub fn conv_weight_range(&self, l: usize) -> std::ops::Range<usize> {
         self.conv_offsets[l]..self.conv_offsets[l] + self.convs[l].weight_len()
@@ -115,8 +169,8 @@ impl Architecture {
 
     /// Length of one observation.
     pub fn input_len(&self) -> usize {
-        match self.convs.first() {
-            Some(g) => g.input_len(),
+        match self.image {
+            Some((c, h, w)) => c * h * w,
             None => self.sizes[0],
         }
     }
@@ -148,8 +202,9 @@ impl Architecture {
         start..start + o
     }
 
-    /// PyTorch's default `nn.Conv2d` and `nn.Linear` initialisation: weights and biases uniform in
-    /// `[-1/sqrt(fan_in), 1/sqrt(fan_in))`, drawn from `rng` layer by layer, convolutions first.
+    /// PyTorch's default `nn.Conv2d`, `nn.LSTM` and `nn.Linear` initialisation: weights and biases
+    /// uniform in `[-1/sqrt(fan_in), 1/sqrt(fan_in))` (`1/sqrt(hidden)` for the LSTM), drawn from `rng`
+    /// layer by layer in the order of the flat vector.
     pub fn init_params(&self, rng: &mut ChaCha8Rng) -> Vec<f32> {
         let mut params = vec![0.0f32; self.len];
         let conv_layers = (0..self.convs.len()).map(|l| {
@@ -159,9 +214,14 @@ impl Architecture {
                 self.conv_bias_range(l),
             )
         });
+        // PyTorch's `nn.LSTM`: every parameter uniform in +-1/sqrt(hidden).
+        let lstm = self
+            .lstm()
+            .map(|g| (g.hidden, self.lstm_range(), 0..0))
+            .into_iter();
         let dense_layers =
             (0..self.num_layers()).map(|l| (self.layer_dims(l).0, self.weight_range(l), self.bias_range(l)));
-        for (fan_in, weights, bias) in conv_layers.chain(dense_layers) {
+        for (fan_in, weights, bias) in conv_layers.chain(lstm).chain(dense_layers) {
             let bound = 1.0 / (fan_in.max(1) as f32).sqrt();
             for range in [weights, bias] {
                 for p in &mut params[range] {
@@ -176,12 +236,14 @@ impl Architecture {
 /// Activations of one batched forward pass, kept for the backward pass. Buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Activations {
-    /// The observations, when the network starts with convolutions (else they are `layers[0]`).
+    /// The observations, when the network takes images (else they are `layers[0]`).
     images: Vec<f32>,
     /// Per convolution, the im2col matrices of the batch's images, one after the other.
     cols: Vec<Vec<f32>>,
-    /// The outputs (after ReLU) of every convolution but the last, whose output is `layers[0]`.
+    /// Per convolution, its outputs (after ReLU).
     conv_out: Vec<Vec<f32>>,
+    /// The LSTM's states, when there is one.
+    lstm: Option<LstmActs>,
     /// `layers[0]` is the dense part's input, `layers[l + 1]` the output of dense layer `l` (after ReLU
     /// for hidden layers).
     pub layers: Vec<Vec<f32>>,
@@ -196,34 +258,33 @@ pub(crate) struct Activations {
 impl Activations {
     pub fn new(arch: &Architecture, batch: usize) -> Self {
         let convs = arch.convs();
+        let images = batch * arch.images_per_observation();
         let widest = arch
             .sizes()
             .iter()
-            .copied()
-            .chain(convs.iter().map(ConvGeometry::output_len))
+            .map(|&n| n * batch)
+            .chain(convs.iter().map(|g| g.output_len() * images))
+            .chain(arch.lstm().map(|g| g.frames * g.input * batch))
             .max()
             .unwrap_or(0);
-        let conv_out = match convs.split_last() {
-            Some((_, inner)) => inner.iter().map(|g| vec![0.0; g.output_len() * batch]).collect(),
-            None => Vec::new(),
-        };
         Self {
             images: vec![
                 0.0;
-                if convs.is_empty() {
-                    0
-                } else {
+                if arch.image().is_some() {
                     arch.input_len() * batch
+                } else {
+                    0
                 }
             ],
             cols: convs
                 .iter()
-                .map(|g| vec![0.0; g.patch_len() * g.positions() * batch])
+                .map(|g| vec![0.0; g.patch_len() * g.positions() * images])
                 .collect(),
-            conv_out,
+            conv_out: convs.iter().map(|g| vec![0.0; g.output_len() * images]).collect(),
+            lstm: arch.lstm().map(|g| LstmActs::new(g, batch)),
             layers: arch.sizes().iter().map(|&n| vec![0.0; n * batch]).collect(),
-            grad_a: vec![0.0; widest * batch],
-            grad_b: vec![0.0; widest * batch],
+            grad_a: vec![0.0; widest],
+            grad_b: vec![0.0; widest],
             grad_cols: vec![
                 0.0;
                 convs
@@ -239,7 +300,7 @@ impl Activations {
 
     /// The input rows (observations), to be filled before [`forward`].
     pub fn input_mut(&mut self) -> &mut [f32] {
-        if self.cols.is_empty() {
+        if self.images.is_empty() {
             &mut self.layers[0]
         } else {
             &mut self.images
@@ -258,20 +319,16 @@ pub(crate) fn forward(arch: &Architecture, params: &[f32], acts: &mut Activation
         return Err(Error::shape("parameters", arch.num_params(), params.len()));
     }
     let batch = acts.batch;
-    let n_conv = arch.convs().len();
+    let images = batch * arch.images_per_observation();
     for (l, g) in arch.convs().iter().enumerate() {
         let (n_in, n_out, n_cols) = (g.input_len(), g.output_len(), g.patch_len() * g.positions());
         let weight = &params[arch.conv_weight_range(l)];
         let bias = &params[arch.conv_bias_range(l)];
-        let (before, after) = acts.conv_out.split_at_mut(l.min(n_conv - 1));
+        let (before, after) = acts.conv_out.split_at_mut(l);
         let input: &[f32] = if l == 0 { &acts.images } else { &before[l - 1] };
-        let output: &mut [f32] = if l + 1 == n_conv {
-            &mut acts.layers[0]
-        } else {
-            &mut after[0]
-        };
+        let output = &mut after[0];
         let cols = &mut acts.cols[l];
-        for k in 0..batch {
+        for k in 0..images {
             g.forward(
                 weight,
                 bias,
@@ -280,6 +337,22 @@ pub(crate) fn forward(arch: &Architecture, params: &[f32], acts: &mut Activation
                 &mut output[k * n_out..(k + 1) * n_out],
             )?;
         }
+    }
+    let features: &[f32] = acts.conv_out.last().unwrap_or(&acts.images);
+    match (arch.lstm(), acts.lstm.as_mut()) {
+        (Some(g), Some(lstm_acts)) => lstm::forward(
+            g,
+            &params[arch.lstm_range()],
+            features,
+            batch,
+            lstm_acts,
+            &mut acts.layers[0],
+        )?,
+        _ if arch.image().is_some() => {
+            let n = batch * arch.sizes()[0];
+            acts.layers[0][..n].copy_from_slice(&features[..n]);
+        }
+        _ => {}
     }
     let last = arch.num_layers() - 1;
     for l in 0..arch.num_layers() {
@@ -333,6 +406,7 @@ pub(crate) fn backward(
         return Err(Error::shape("output gradient", batch * n_last, grad_output.len()));
     }
     let has_convs = !arch.convs().is_empty();
+    let has_lstm = arch.lstm().is_some();
     acts.grad_a[..batch * n_last].copy_from_slice(grad_output);
     for l in (0..arch.num_layers()).rev() {
         let (n_in, n_out) = arch.layer_dims(l);
@@ -352,9 +426,9 @@ pub(crate) fn backward(
                 *g += d;
             }
         }
-        if l > 0 || has_convs {
+        if l > 0 || has_convs || has_lstm {
             // dH (batch x n_in) = dZ (batch x n_out) * W (n_out x n_in), then through the ReLU (the
-            // features are the last convolution's ReLU output).
+            // features are the last convolution's ReLU output, unless they are the LSTM's state).
             let grad_h = &mut acts.grad_b[..batch * n_in];
             matmul(
                 grad_h,
@@ -362,16 +436,36 @@ pub(crate) fn backward(
                 MatRef::row_major(&params[arch.weight_range(l)], n_out, n_in),
                 false,
             )?;
-            relu_backward(grad_h, input);
+            if l > 0 || !has_lstm {
+                relu_backward(grad_h, input);
+            }
             std::mem::swap(&mut acts.grad_a, &mut acts.grad_b);
         }
     }
+    if let (Some(g), Some(lstm_acts)) = (arch.lstm(), acts.lstm.as_mut()) {
+        let features: &[f32] = acts.conv_out.last().unwrap_or(&acts.images);
+        let n_x = batch * g.frames * g.input;
+        lstm::backward(
+            g,
+            &params[arch.lstm_range()],
+            features,
+            lstm_acts,
+            &acts.grad_a[..batch * g.hidden],
+            &mut grads[arch.lstm_range()],
+            has_convs.then_some(&mut acts.grad_b[..n_x]),
+        )?;
+        if let Some(conv_features) = acts.conv_out.last() {
+            relu_backward(&mut acts.grad_b[..n_x], conv_features);
+            std::mem::swap(&mut acts.grad_a, &mut acts.grad_b);
+        }
+    }
+    let images = batch * arch.images_per_observation();
     for (l, g) in arch.convs().iter().enumerate().rev() {
         let (n_in, n_out, n_cols) = (g.input_len(), g.output_len(), g.patch_len() * g.positions());
         let weight = &params[arch.conv_weight_range(l)];
         let (grad_weight, rest) = grads[arch.conv_weight_range(l).start..].split_at_mut(g.weight_len());
         let grad_bias = &mut rest[..g.out_channels];
-        for k in 0..batch {
+        for k in 0..images {
             let grad_input = (l > 0).then(|| {
                 (
                     &mut acts.grad_b[k * n_in..(k + 1) * n_in],
@@ -389,7 +483,7 @@ pub(crate) fn backward(
             )?;
         }
         if l > 0 {
-            relu_backward(&mut acts.grad_b[..batch * n_in], &acts.conv_out[l - 1]);
+            relu_backward(&mut acts.grad_b[..images * n_in], &acts.conv_out[l - 1]);
             std::mem::swap(&mut acts.grad_a, &mut acts.grad_b);
         }
     }

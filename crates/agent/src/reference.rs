@@ -62,6 +62,22 @@ impl CandleReference {
                 Tensor::from_slice(&agent.target_parameters()[b], g.out_channels, dev)?,
             ));
         }
+        if let Some(g) = arch.lstm() {
+            // Two (weight, bias) pairs: input-to-hidden, hidden-to-hidden, as the flat layout.
+            let start = arch.lstm_range().start;
+            let [w_ih, w_hh, b_ih, b_hh] = g.offsets().map(|r| start + r.start..start + r.end);
+            let dev = &Device::Cpu;
+            for (w, b, cols) in [(w_ih, b_ih, g.input), (w_hh, b_hh, g.hidden)] {
+                online.push((
+                    Var::from_slice(&agent.parameters()[w.clone()], (4 * g.hidden, cols), dev)?,
+                    Var::from_slice(&agent.parameters()[b.clone()], 4 * g.hidden, dev)?,
+                ));
+                target.push((
+                    Tensor::from_slice(&agent.target_parameters()[w], (4 * g.hidden, cols), dev)?,
+                    Tensor::from_slice(&agent.target_parameters()[b], 4 * g.hidden, dev)?,
+                ));
+            }
+        }
         for l in 0..arch.num_layers() {
             let (n_in, n_out) = arch.layer_dims(l);
             let w = Var::from_slice(
@@ -151,29 +167,53 @@ impl CandleReference {
         Ok(())
     }
 
-    /// The network on `input` (`rows x observation`): convolutions + ReLU, flattened, then the MLP.
+    /// The network on `input` (`rows x observation`): convolutions + ReLU, flattened (with an LSTM:
+    /// each frame alone, then the LSTM over the frames), then the MLP.
     fn network(&self, layers: &[(Tensor, Tensor)], input: &Tensor) -> Result<Tensor, Error> {
         let convs = self.arch.convs();
-        let mut x = match self.arch.image() {
-            Some((c, h, w)) => input.reshape((input.dim(0)?, c, h, w))?,
-            None => input.clone(),
+        let rows = input.dim(0)?;
+        let lstm = self.arch.lstm();
+        let mut x = match (self.arch.image(), lstm) {
+            (Some((c, h, w)), Some(_)) => input.reshape((rows * c, 1, h, w))?,
+            (Some((c, h, w)), None) => input.reshape((rows, c, h, w))?,
+            (None, _) => input.clone(),
         };
-        for (l, (w, b)) in layers.iter().enumerate() {
-            if l < convs.len() {
-                let config = Conv2dConfig {
-                    stride: convs[l].stride,
-                    ..Conv2dConfig::default()
-                };
-                x = Conv2d::new(w.clone(), Some(b.clone()), config)
-                    .forward(&x)?
-                    .relu()?;
-                if l + 1 == convs.len() {
-                    x = x.flatten_from(1)?;
-                }
-                continue;
+        for (l, (w, b)) in layers[..convs.len()].iter().enumerate() {
+            let config = Conv2dConfig {
+                stride: convs[l].stride,
+                ..Conv2dConfig::default()
+            };
+            x = Conv2d::new(w.clone(), Some(b.clone()), config)
+                .forward(&x)?
+                .relu()?;
+        }
+        let mut dense = &layers[convs.len()..];
+        if let Some(g) = lstm {
+            let x_seq = x.reshape((rows, g.frames, g.input))?;
+            let ((w_ih, b_ih), (w_hh, b_hh)) = (&dense[0], &dense[1]);
+            dense = &dense[2..];
+            let sigmoid = |t: &Tensor| -> Result<Tensor, Error> { Ok((t.neg()?.exp()? + 1.0)?.recip()?) };
+            let mut h = Tensor::zeros((rows, g.hidden), DType::F32, &Device::Cpu)?;
+            let mut c = h.clone();
+            for t in 0..g.frames {
+                let x_t = x_seq.narrow(1, t, 1)?.squeeze(1)?;
+                let z = x_t
+                    .matmul(&w_ih.t()?)?
+                    .broadcast_add(b_ih)?
+                    .add(&h.matmul(&w_hh.t()?)?.broadcast_add(b_hh)?)?;
+                let gates = z.chunk(4, 1)?;
+                let (i, f) = (sigmoid(&gates[0])?, sigmoid(&gates[1])?);
+                let (gg, o) = (gates[2].tanh()?, sigmoid(&gates[3])?);
+                c = ((f * &c)? + (i * gg)?)?;
+                h = (o * c.tanh()?)?;
             }
+            x = h;
+        } else if !convs.is_empty() {
+            x = x.flatten_from(1)?;
+        }
+        for (l, (w, b)) in dense.iter().enumerate() {
             x = Linear::new(w.clone(), Some(b.clone())).forward(&x)?;
-            if l + 1 < layers.len() {
+            if l + 1 < dense.len() {
                 x = x.relu()?;
             }
         }
