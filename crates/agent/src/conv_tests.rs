@@ -9,7 +9,7 @@ use crate::conv::ConvLayer;
 use crate::dqn::{Dqn, stream};
 use crate::env::{EnvStep, Environment};
 use crate::reference::CandleReference;
-use crate::replay::Batch;
+use crate::tests::{assert_params_close, close, random_batch};
 
 fn layer(channels: usize, kernel: usize, stride: usize) -> ConvLayer {
     ConvLayer {
@@ -36,16 +36,6 @@ fn config(conv_layers: Vec<ConvLayer>, hidden: Vec<usize>) -> DqnConfig {
             decay: Decay::Linear { steps: 300 },
         },
         ..DqnConfig::default()
-    }
-}
-
-fn random_batch(rng: &mut ChaCha8Rng, rows: usize, obs_len: usize, actions: u32) -> Batch {
-    Batch {
-        observations: (0..rows * obs_len).map(|_| rng.random_range(0.0..1.0)).collect(),
-        actions: (0..rows).map(|_| rng.random_range(0..actions)).collect(),
-        next_observations: (0..rows * obs_len).map(|_| rng.random_range(0.0..1.0)).collect(),
-        rewards: (0..rows).map(|_| rng.random_range(-3.0..3.0)).collect(),
-        terminated: (0..rows).map(|_| rng.random_bool(0.3)).collect(),
     }
 }
 
@@ -99,17 +89,10 @@ fn fused_conv_matches_candle(config: DqnConfig, image: (usize, usize, usize), n_
         let ours = dqn.train_on_batch(&batch).unwrap();
         let theirs = reference.update(&batch).unwrap();
         assert!(
-            (ours - theirs).abs() <= 1e-5 * (1.0 + theirs.abs()),
+            close(ours, theirs, 1e-5),
             "step {step}: loss {ours} vs candle {theirs}"
         );
-        let candle = reference.parameters().unwrap();
-        let worst = dqn
-            .parameters()
-            .iter()
-            .zip(&candle)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f32, f32::max);
-        assert!(worst <= 1e-5, "step {step}: largest parameter difference {worst}");
+        assert_params_close(dqn.parameters(), &reference.parameters().unwrap(), 1e-5);
     }
     let batch = random_batch(&mut rng, 3, obs_len, n_act as u32);
     let candle_q = reference.q_values(&batch.observations, 3).unwrap();
@@ -119,7 +102,7 @@ fn fused_conv_matches_candle(config: DqnConfig, image: (usize, usize, usize), n_
             .unwrap()
             .to_vec();
         for (a, b) in ours.iter().zip(&candle_q[row * n_act..(row + 1) * n_act]) {
-            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "{a} vs {b}");
+            assert!(close(*a, *b, 1e-5), "{a} vs {b}");
         }
     }
 }

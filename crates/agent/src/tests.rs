@@ -12,7 +12,7 @@ use crate::network::{Activations, Architecture, forward, forward_one};
 use crate::reference::CandleReference;
 use crate::replay::{Batch, ReplayBuffer, Transition};
 
-fn close(a: f32, b: f32, tol: f32) -> bool {
+pub(crate) fn close(a: f32, b: f32, tol: f32) -> bool {
     (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
 }
 
@@ -171,7 +171,7 @@ fn small_config() -> DqnConfig {
     }
 }
 
-fn random_batch(rng: &mut ChaCha8Rng, rows: usize, obs_len: usize, actions: u32) -> Batch {
+pub(crate) fn random_batch(rng: &mut ChaCha8Rng, rows: usize, obs_len: usize, actions: u32) -> Batch {
     use rand::Rng;
     Batch {
         observations: (0..rows * obs_len).map(|_| rng.random_range(-2.0..2.0)).collect(),
@@ -182,7 +182,7 @@ fn random_batch(rng: &mut ChaCha8Rng, rows: usize, obs_len: usize, actions: u32)
     }
 }
 
-fn assert_params_close(ours: &[f32], theirs: &[f32], tol: f32) {
+pub(crate) fn assert_params_close(ours: &[f32], theirs: &[f32], tol: f32) {
     assert_eq!(ours.len(), theirs.len());
     let worst = ours
         .iter()
