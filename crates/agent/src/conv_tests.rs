@@ -225,6 +225,34 @@ fn conv_training_is_deterministic_from_the_seed() {
 }
 
 #[test]
+fn conv_and_lstm_training_on_parallel_threads_gives_the_sequential_numbers() {
+    // The convolutions and the LSTM use the single-threaded kernel too: agents trained at once on
+    // four threads end with the weights of the same agents trained one after the other.
+    let train = |seed: u64| {
+        let lstm = (seed % 2 == 1).then_some(4);
+        let c = DqnConfig {
+            lstm,
+            ..config(vec![layer(3, 3, 1)], vec![8])
+        };
+        let mut agent = Dqn::for_images((1, 8, 8), 2, &c, seed).unwrap();
+        let mut env = Halves {
+            obs: vec![0.0; 64],
+            left: true,
+        };
+        for episode in 0..150 {
+            agent.run_episode(&mut env, episode).unwrap();
+        }
+        agent.parameters().to_vec()
+    };
+    let sequential: Vec<Vec<f32>> = (0..4).map(train).collect();
+    let parallel: Vec<Vec<f32>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..4).map(|seed| scope.spawn(move || train(seed))).collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(sequential, parallel);
+}
+
+#[test]
 fn the_shipped_cnn_settings_load_and_build_the_seed_sized_network() {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
