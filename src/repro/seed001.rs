@@ -303,6 +303,7 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Err
         })?;
     let results: Mutex<Vec<Result<RunRecord, Seed001Error>>> = Mutex::new(Vec::new());
     pool.scope(|scope| {
+        let total = jobs.len();
         for &(cell, seed) in &jobs {
             let (results, loaded, config) = (&results, &loaded, &config);
             let target = options.cells[cell].target;
@@ -323,6 +324,23 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Err
                     },
                 );
                 if let Ok(mut all) = results.lock() {
+                    // One line per finished run on stderr, so a long study shows its progress.
+                    let c = &options.cells[cell];
+                    match &outcome {
+                        Ok(run) => eprintln!(
+                            "done  {}/{} seed {seed} ({}/{}): {}, {:.0} s",
+                            c.task,
+                            c.reward,
+                            all.len() + 1,
+                            total,
+                            run.reached.map_or_else(
+                                || format!("did not reach {:.0}%", c.target * 100.0),
+                                |n| format!("reached {:.0}% at episode {n}", c.target * 100.0)
+                            ),
+                            run.seconds
+                        ),
+                        Err(e) => eprintln!("FAIL  {}/{} seed {seed}: {e}", c.task, c.reward),
+                    }
                     all.push(outcome);
                 }
             });
