@@ -273,4 +273,17 @@ fn the_study_gives_the_same_numbers_on_one_thread_or_two() {
     for name in ["summary.csv", "seed001.md", "accuracy.png"] {
         assert!(dir.path().join("jobs1").join(name).is_file(), "{name}");
     }
+    // Both tables have as many fields in every row as their headers name.
+    let summary = std::fs::read_to_string(dir.path().join("jobs1/summary.csv")).unwrap();
+    assert!(summary.starts_with(
+        "task,reward,target,runs,reached,median_episodes,min_episodes,max_episodes,final_accuracy,greedy_success\n"
+    ));
+    for table in [&one, &summary] {
+        let mut reader = csv::Reader::from_reader(table.as_bytes());
+        let width = reader.headers().unwrap().len();
+        for record in reader.records() {
+            assert_eq!(record.unwrap().len(), width);
+        }
+    }
+    assert!(one.starts_with("task,reward,seed,episode,success,return,steps,accuracy\n"));
 }

@@ -407,6 +407,54 @@ fn seed_figure(cell: &Cell) -> &'static str {
     }
 }
 
+/// A row of `episodes.csv`: one training episode of one run.
+#[derive(serde::Serialize)]
+struct EpisodeCsvRow<'a> {
+    task: &'a str,
+    reward: &'a str,
+    seed: u64,
+    episode: usize,
+    success: u8,
+    #[serde(rename = "return")]
+    episode_return: f64,
+    steps: u64,
+    accuracy: f64,
+}
+
+/// A row of `summary.csv`: one cell over its seeds (empty episode fields when no run reached the target).
+#[derive(serde::Serialize)]
+struct SummaryCsvRow<'a> {
+    task: &'a str,
+    reward: &'a str,
+    target: f64,
+    runs: usize,
+    reached: usize,
+    median_episodes: Option<f64>,
+    min_episodes: Option<usize>,
+    max_episodes: Option<usize>,
+    final_accuracy: f64,
+    greedy_success: f64,
+}
+
+/// `rows` as CSV text, the header from the row type's field names.
+fn csv_text<T: serde::Serialize>(rows: &[T]) -> Result<String, Seed001Error> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    let fail = |e: csv::Error| Seed001Error::Io {
+        context: "writing a CSV table".into(),
+        message: e.to_string(),
+    };
+    for row in rows {
+        writer.serialize(row).map_err(fail)?;
+    }
+    let bytes = writer
+        .into_inner()
+        .map_err(|e| fail(csv::Error::from(e.into_error())))?;
+    String::from_utf8(bytes).map_err(|e| Seed001Error::Io {
+        context: "writing a CSV table".into(),
+        message: e.to_string(),
+    })
+}
+
 fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec<PathBuf>, Seed001Error> {
     let out = &options.out;
     std::fs::create_dir_all(out).map_err(|e| Seed001Error::Io {
@@ -420,50 +468,43 @@ fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec
         files.push(path);
         Ok(())
     };
-    let mut csv = String::from("task,reward,seed,episode,success,return,steps,accuracy\n");
+    // Both tables through the csv crate from row structs, so a header always names its columns.
+    let mut episodes = Vec::new();
     for run in &report.runs {
         let cell = &options.cells[run.cell];
         let successes: Vec<bool> = run.episodes.iter().map(|e| e.success).collect();
         let accuracy = rolling_accuracy(&successes, WINDOW);
         for (i, e) in run.episodes.iter().enumerate() {
-            let _ = writeln!(
-                csv,
-                "{},{},{},{},{},{:.4},{},{:.2}",
-                cell.task,
-                cell.reward,
-                run.seed,
-                i + 1,
-                u8::from(e.success),
-                e.episode_return,
-                e.steps,
-                accuracy[i]
-            );
+            episodes.push(EpisodeCsvRow {
+                task: &cell.task,
+                reward: &cell.reward,
+                seed: run.seed,
+                episode: i + 1,
+                success: u8::from(e.success),
+                episode_return: e.episode_return,
+                steps: e.steps,
+                accuracy: accuracy[i],
+            });
         }
     }
-    write("episodes.csv", csv)?;
-    let mut csv = String::from(
-        "task,reward,target,runs,reached,median_episodes,min_episodes,max_episodes,final_accuracy\n",
-    );
-    for c in &report.cells {
-        let (lo, hi) = c.range.map_or((String::new(), String::new()), |(a, b)| {
-            (a.to_string(), b.to_string())
-        });
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{},{},{},{},{:.3},{:.3}",
-            c.cell.task,
-            c.cell.reward,
-            c.cell.target,
-            c.runs,
-            c.reached,
-            c.median_episodes.map_or(String::new(), |m| format!("{m:.1}")),
-            lo,
-            hi,
-            c.final_accuracy,
-            c.greedy_success
-        );
-    }
-    write("summary.csv", csv)?;
+    write("episodes.csv", csv_text(&episodes)?)?;
+    let summary: Vec<SummaryCsvRow> = report
+        .cells
+        .iter()
+        .map(|c| SummaryCsvRow {
+            task: &c.cell.task,
+            reward: &c.cell.reward,
+            target: c.cell.target,
+            runs: c.runs,
+            reached: c.reached,
+            median_episodes: c.median_episodes,
+            min_episodes: c.range.map(|r| r.0),
+            max_episodes: c.range.map(|r| r.1),
+            final_accuracy: c.final_accuracy,
+            greedy_success: c.greedy_success,
+        })
+        .collect();
+    write("summary.csv", csv_text(&summary)?)?;
     write("seed001.md", markdown(options, report))?;
     let plot = out.join("accuracy.png");
     plot_accuracy(&plot, options, report)?;
