@@ -1,15 +1,13 @@
 //! The agent with convolutions: the seed-sized network's shape, the fused step against candle's
 //! `Conv2d` autograd, learning from pixels, checkpoints.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 
 use crate::config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
 use crate::conv::ConvLayer;
 use crate::dqn::{Dqn, stream};
 use crate::env::{EnvStep, Environment};
-use crate::reference::CandleReference;
-use crate::tests::{assert_params_close, close, random_batch};
+use crate::tests::assert_fused_step_matches_candle;
 
 fn layer(channels: usize, kernel: usize, stride: usize) -> ConvLayer {
     ConvLayer {
@@ -79,32 +77,7 @@ fn the_same_seed_gives_the_same_network_and_another_seed_another() {
 /// The fused convolution step against candle's `Conv2d` + autograd + `AdamW` on the same weights, for
 /// five steps: losses, every parameter after each step, and the Q-values.
 fn fused_conv_matches_candle(config: DqnConfig, image: (usize, usize, usize), n_act: usize) {
-    let obs_len = image.0 * image.1 * image.2;
-    let mut dqn = Dqn::for_images(image, n_act, &config, 3).unwrap();
-    dqn.learner.target.iter_mut().for_each(|p| *p *= 0.5);
-    let mut reference = CandleReference::from_dqn(&dqn).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
-    for step in 0..5 {
-        let batch = random_batch(&mut rng, config.batch_size, obs_len, n_act as u32);
-        let ours = dqn.train_on_batch(&batch).unwrap();
-        let theirs = reference.update(&batch).unwrap();
-        assert!(
-            close(ours, theirs, 1e-5),
-            "step {step}: loss {ours} vs candle {theirs}"
-        );
-        assert_params_close(dqn.parameters(), &reference.parameters().unwrap(), 1e-5);
-    }
-    let batch = random_batch(&mut rng, 3, obs_len, n_act as u32);
-    let candle_q = reference.q_values(&batch.observations, 3).unwrap();
-    for row in 0..3 {
-        let ours = dqn
-            .q_values(&batch.observations[row * obs_len..(row + 1) * obs_len])
-            .unwrap()
-            .to_vec();
-        for (a, b) in ours.iter().zip(&candle_q[row * n_act..(row + 1) * n_act]) {
-            assert!(close(*a, *b, 1e-5), "{a} vs {b}");
-        }
-    }
+    assert_fused_step_matches_candle(Dqn::for_images(image, n_act, &config, 3).unwrap(), false);
 }
 
 #[test]

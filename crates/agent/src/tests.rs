@@ -198,8 +198,14 @@ fn fused_matches_candle(config: DqnConfig) {
 }
 
 fn fused_matches_candle_with(config: DqnConfig, host_adam: bool) {
-    let (obs_len, n_act) = (7, 4);
-    let mut dqn = Dqn::new(obs_len, n_act, &config, 3).unwrap();
+    assert_fused_step_matches_candle(Dqn::new(7, 4, &config, 3).unwrap(), host_adam);
+}
+
+/// Five fused steps of `dqn` against candle's straightforward update from the same weights (with Adam
+/// as a host loop when `host_adam`): the losses, every parameter after each step, then the Q-values.
+pub(crate) fn assert_fused_step_matches_candle(mut dqn: Dqn, host_adam: bool) {
+    let (obs_len, n_act) = (dqn.observation_len(), dqn.num_actions());
+    let batch_size = dqn.config().batch_size;
     // A distinct target network, so that a mix-up of online and target shows.
     dqn.learner.target.iter_mut().for_each(|p| *p *= 0.5);
     let mut reference = CandleReference::from_dqn(&dqn).unwrap();
@@ -208,7 +214,7 @@ fn fused_matches_candle_with(config: DqnConfig, host_adam: bool) {
     }
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for step in 0..5 {
-        let batch = random_batch(&mut rng, config.batch_size, obs_len, n_act as u32);
+        let batch = random_batch(&mut rng, batch_size, obs_len, n_act as u32);
         let ours = dqn.train_on_batch(&batch).unwrap();
         let theirs = reference.update(&batch).unwrap();
         assert!(
