@@ -150,6 +150,21 @@ fn the_study_runs_small_and_is_reproducible() {
         let path = options.out.join(name);
         assert!(std::fs::metadata(&path).unwrap().len() > 0, "{}", path.display());
     }
+    // Every table's rows are as wide as its header.
+    for name in [
+        "trials.csv",
+        "summary.csv",
+        "tests.csv",
+        "sweep.csv",
+        "complexity.csv",
+    ] {
+        let text = std::fs::read_to_string(options.out.join(name)).unwrap();
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let width = reader.headers().unwrap().len();
+        for record in reader.records() {
+            assert_eq!(record.unwrap().len(), width, "{name}");
+        }
+    }
     let csv = std::fs::read_to_string(options.out.join("trials.csv")).unwrap();
     assert_eq!(csv.lines().count(), 10);
     // A costlier reward buys fewer attempts: the combined design's 0.4 s per step against 0.2 s.
