@@ -7,7 +7,7 @@ use crate::config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
 use crate::conv::ConvLayer;
 use crate::dqn::{Dqn, stream};
 use crate::env::{EnvStep, Environment};
-use crate::tests::assert_fused_step_matches_candle;
+use crate::tests::{assert_fused_step_matches_candle, assert_parallel_training_is_sequential};
 
 fn layer(channels: usize, kernel: usize, stride: usize) -> ConvLayer {
     ConvLayer {
@@ -217,12 +217,7 @@ fn conv_and_lstm_training_on_parallel_threads_gives_the_sequential_numbers() {
         }
         agent.parameters().to_vec()
     };
-    let sequential: Vec<Vec<f32>> = (0..4).map(train).collect();
-    let parallel: Vec<Vec<f32>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..4).map(|seed| scope.spawn(move || train(seed))).collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    assert_eq!(sequential, parallel);
+    assert_parallel_training_is_sequential(train);
 }
 
 #[test]

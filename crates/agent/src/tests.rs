@@ -572,6 +572,12 @@ fn training_on_parallel_threads_gives_the_sequential_numbers() {
         }
         dqn.parameters().to_vec()
     };
+    assert_parallel_training_is_sequential(train);
+}
+
+/// `train(seed)` for seeds 0..4 on four threads at once gives what it gives one seed after another.
+pub(crate) fn assert_parallel_training_is_sequential(train: impl Fn(u64) -> Vec<f32> + Sync) {
+    let train = &train;
     let sequential: Vec<Vec<f32>> = (0..4).map(train).collect();
     let parallel: Vec<Vec<f32>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..4).map(|seed| scope.spawn(move || train(seed))).collect();
