@@ -50,7 +50,7 @@ pub use self::atomic::write_atomic;
 pub use self::error::{ReportError, ReportErrorKind};
 pub(crate) use self::font::FAMILY as FONT_FAMILY;
 pub use self::html::{gif_path, write_html};
-pub(crate) use self::plot::{Area as PlotArea, render_png};
+pub(crate) use self::plot::{Area as PlotArea, draw_legend, render_png};
 pub use self::plot::{
     BAND_DESCRIPTION, LearningCurvePlots, OVERVIEW_TITLE_HEIGHT, PlotOptions, plot_learning_curves,
 };

@@ -282,9 +282,18 @@ fn draw_task(root: &Area<'_>, task: &TaskCurves, colour: &dyn Fn(&str) -> RGBCol
         .draw_series(std::iter::empty::<Polygon<(f64, f64)>>())?
         .label(BAND_DESCRIPTION)
         .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 24, y + 6)], BLACK.mix(0.2).filled()));
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+/// Draws `chart`'s series labels at `position` in the one legend style of every plot: a translucent
+/// white box with a grey border, the embedded font at 16 px.
+pub(crate) fn draw_legend<'a, 'b: 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, BitMapBackend<'b>, CT>,
+    position: SeriesLabelPosition,
+) -> DrawResult {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(position)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.5))
         .label_font((FAMILY, 16))

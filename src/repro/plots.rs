@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use super::complexity::ComplexityRow;
 use super::{Design, ReproError, TrialResult};
-use crate::report::{FONT_FAMILY as FAMILY, PlotArea, render_png};
+use crate::report::{FONT_FAMILY as FAMILY, PlotArea, draw_legend, render_png};
 
 /// A cost read from a complexity row.
 type RowCost = fn(&ComplexityRow) -> f64;
@@ -58,14 +58,7 @@ pub(super) fn pickup_times(
                 .label(design.name.clone())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.5))
-            .label_font((FAMILY, 16))
-            .draw()?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     })?)
 }
 
@@ -128,13 +121,6 @@ pub(super) fn complexity(path: &Path, rows: &[ComplexityRow]) -> Result<(), Repr
                     .map(|r| Circle::new((r.n as f64, positive(f(r))), 4, c.filled())),
             )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.5))
-            .label_font((FAMILY, 16))
-            .draw()?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)
     })?)
 }

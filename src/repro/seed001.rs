@@ -22,7 +22,7 @@ use reward_fsm::Machine;
 use robobo_sim::Task;
 
 use crate::grid::{EVAL_SEED_BASE, episode_seed};
-use crate::report::{FONT_FAMILY, PlotArea, render_png, write_atomic};
+use crate::report::{FONT_FAMILY, PlotArea, draw_legend, render_png, write_atomic};
 use crate::shaped_task::ShapedTask;
 
 /// The accuracy window (episodes), the seed's "minimum of 100 runs".
@@ -620,14 +620,7 @@ fn plot_accuracy(path: &Path, options: &Seed001Options, report: &Seed001Report) 
                 colour.mix(0.35).stroke_width(1),
             ))?;
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT_FAMILY, 15))
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     })?)
 }
 
