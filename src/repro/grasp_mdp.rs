@@ -9,14 +9,14 @@
 
 use agent::{FiniteMdp, MdpStep};
 use reward_fsm::{BoundMachine, Machine, StepError};
-use robobo_sim::{GraspEnv, GraspError, GraspOutcome, GraspTask};
+use robobo_sim::{GraspEnv, GraspOutcome, GraspTask, SimError};
 
 /// Why a grasp step failed.
 #[derive(Debug, thiserror::Error)]
 pub enum GraspMdpError {
     /// The grasp model refused the step (action out of range, step after the end).
     #[error("grasp model: {0}")]
-    Grasp(#[from] GraspError),
+    Grasp(#[from] SimError),
     /// The reward machine refused the signals.
     #[error("reward machine: {0}")]
     Machine(#[from] StepError),

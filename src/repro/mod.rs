@@ -42,7 +42,7 @@ use crate::report::write_atomic;
 pub enum ReproError {
     /// The grasp task file.
     #[error(transparent)]
-    Task(#[from] robobo_sim::GraspError),
+    Task(#[from] robobo_sim::SimError),
     /// A reward machine file, or binding one.
     #[error(transparent)]
     Machine(#[from] reward_fsm::Error),

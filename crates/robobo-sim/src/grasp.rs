@@ -2,7 +2,7 @@
 //! pressure and lifts it at a chosen speed.
 //!
 //! Self-contained: its own task file ([`GraspTask`], `scenarios/tasks/grasp.ron`), environment
-//! ([`GraspEnv`]), signal table ([`GRASP_SIGNAL_NAMES`]) and error ([`GraspError`]); it shares nothing with
+//! ([`GraspEnv`]), signal table ([`GRASP_SIGNAL_NAMES`]) and error ([`SimError`]); it shares nothing with
 //! the arena model but the crate.
 //!
 //! # One practice attempt
@@ -24,12 +24,13 @@
 //! `b = min(floor(touch * B), B - 1)` for a touch reading in `[0, 1]`. The attempt's end is terminal (no
 //! state).
 
-use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
+
+use crate::error::{ErrorKind, SimError};
 
 /// The grasp environment's signals, in the order of [`GraspEnv::signals`]. Booleans are 0.0 / 1.0.
 ///
@@ -70,105 +71,6 @@ const CRUSHED: usize = 8;
 const STEP_SECONDS: usize = 9;
 const ELAPSED: usize = 10;
 const STAGE: usize = 11;
-
-/// An error from loading a grasp task or stepping a [`GraspEnv`]; the message names the file, line and
-/// column and the field at fault, e.g. `grasp.ron:4:5: field `speed_levels`: ...`.
-#[derive(Debug)]
-pub struct GraspError(Box<GraspErrorKind>);
-
-/// What went wrong; see [`GraspError::kind`].
-#[derive(Debug)]
-#[non_exhaustive]
-pub enum GraspErrorKind {
-    /// The task file could not be read.
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
-    },
-    /// The file is not valid RON for the grasp schema (syntax, unknown field, wrong type).
-    Parse {
-        /// The file or origin name.
-        origin: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// ron's description.
-        message: String,
-    },
-    /// A value is out of range or inconsistent.
-    Invalid {
-        /// The file or origin name.
-        origin: String,
-        /// 1-based line of the field's key ((1, 1) when it cannot be found).
-        line: usize,
-        /// 1-based column of the field's key.
-        column: usize,
-        /// The field.
-        field: String,
-        /// What is wrong and what is allowed.
-        message: String,
-    },
-    /// An action index outside `0..num_actions`.
-    ActionOutOfRange {
-        /// The action given.
-        action: usize,
-        /// The number of actions.
-        num_actions: usize,
-    },
-    /// [`GraspEnv::step`] after the attempt ended, without a reset.
-    EpisodeOver,
-}
-
-impl GraspError {
-    /// What went wrong.
-    pub fn kind(&self) -> &GraspErrorKind {
-        &self.0
-    }
-
-    fn new(kind: GraspErrorKind) -> Self {
-        Self(Box::new(kind))
-    }
-}
-
-impl fmt::Display for GraspError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &*self.0 {
-            GraspErrorKind::Io { path, source } => write!(f, "{}: cannot read: {source}", path.display()),
-            GraspErrorKind::Parse {
-                origin,
-                line,
-                column,
-                message,
-            } => write!(f, "{origin}:{line}:{column}: {message}"),
-            GraspErrorKind::Invalid {
-                origin,
-                line,
-                column,
-                field,
-                message,
-            } => write!(f, "{origin}:{line}:{column}: field `{field}`: {message}"),
-            GraspErrorKind::ActionOutOfRange { action, num_actions } => {
-                write!(
-                    f,
-                    "action {action} out of range (the grasp task has {num_actions} actions)"
-                )
-            }
-            GraspErrorKind::EpisodeOver => write!(f, "step after the attempt ended: call reset first"),
-        }
-    }
-}
-
-impl std::error::Error for GraspError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &*self.0 {
-            GraspErrorKind::Io { source, .. } => Some(source),
-            _ => None,
-        }
-    }
-}
 
 /// The file's shape: plain serde, unknown fields rejected. Compiled into [`GraspTask`].
 #[derive(Debug, Deserialize)]
@@ -219,10 +121,10 @@ pub struct GraspTask {
 
 impl GraspTask {
     /// Loads and validates a grasp task file.
-    pub fn from_path(path: impl AsRef<Path>) -> Result<GraspTask, GraspError> {
+    pub fn from_path(path: impl AsRef<Path>) -> Result<GraspTask, SimError> {
         let path = path.as_ref();
         let source = std::fs::read_to_string(path).map_err(|source| {
-            GraspError::new(GraspErrorKind::Io {
+            SimError::new(ErrorKind::Io {
                 path: path.to_path_buf(),
                 source,
             })
@@ -231,25 +133,16 @@ impl GraspTask {
     }
 
     /// Parses and validates a grasp task from RON text; `origin` names it in errors.
-    pub fn from_ron_str(source: &str, origin: &str) -> Result<GraspTask, GraspError> {
+    pub fn from_ron_str(source: &str, origin: &str) -> Result<GraspTask, SimError> {
         let raw: RawGraspTask = ron::from_str(source).map_err(|e| {
-            GraspError::new(GraspErrorKind::Parse {
+            SimError::new(ErrorKind::Parse {
                 origin: origin.to_owned(),
                 line: e.span.start.line,
                 column: e.span.start.col,
                 message: e.code.to_string(),
             })
         })?;
-        let bad = |field: &str, message: String| {
-            let (line, column) = locate_key(source, field);
-            GraspError::new(GraspErrorKind::Invalid {
-                origin: origin.to_owned(),
-                line,
-                column,
-                field: field.to_owned(),
-                message,
-            })
-        };
+        let bad = |field: &str, message: String| SimError::invalid(origin, source, field, message);
         if raw.pressure_levels.is_empty() {
             return Err(bad("pressure_levels", "needs at least one level".into()));
         }
@@ -345,27 +238,6 @@ impl GraspTask {
         let b = (touch.clamp(0.0, 1.0) * self.touch_buckets as f64).floor() as usize;
         b.min(self.touch_buckets - 1)
     }
-}
-
-/// Line and column (1-based) of the first `field:` key outside comments; (1, 1) when absent.
-fn locate_key(source: &str, field: &str) -> (usize, usize) {
-    let mut search = 0;
-    while let Some(found) = source[search..].find(field) {
-        let at = search + found;
-        let line_start = source[..at].rfind('\n').map_or(0, |i| i + 1);
-        let in_comment = source[line_start..at].contains("//");
-        let boundary = source[..at]
-            .chars()
-            .next_back()
-            .is_none_or(|c| !(c.is_alphanumeric() || c == '_'));
-        let rest = source[at + field.len()..].trim_start_matches([' ', '\t']);
-        if boundary && !in_comment && rest.starts_with(':') {
-            let line = source[..at].matches('\n').count() + 1;
-            return (line, source[line_start..at].chars().count() + 1);
-        }
-        search = at + field.len();
-    }
-    (1, 1)
 }
 
 /// Where an attempt is.
@@ -477,17 +349,14 @@ impl GraspEnv {
     }
 
     /// Takes one step; see the module documentation for what `action` means at each stage.
-    pub fn step(&mut self, action: usize) -> Result<GraspStep, GraspError> {
+    pub fn step(&mut self, action: usize) -> Result<GraspStep, SimError> {
         let num_actions = self.task.num_actions();
         if action >= num_actions {
-            return Err(GraspError::new(GraspErrorKind::ActionOutOfRange {
-                action,
-                num_actions,
-            }));
+            return Err(SimError::new(ErrorKind::ActionOutOfRange { action, num_actions }));
         }
         self.signals[LIFTING] = 0.0;
         let seconds = match self.stage {
-            GraspStage::Returned => return Err(GraspError::new(GraspErrorKind::EpisodeOver)),
+            GraspStage::Returned => return Err(SimError::new(ErrorKind::EpisodeOver)),
             GraspStage::Open => {
                 let pressure = self.task.pressure_levels[action];
                 self.signals[GRIP] = pressure;
@@ -688,17 +557,14 @@ mod tests {
         assert!(back.terminated);
         assert_eq!(env.signals()[LIFTING], 0.0);
         assert!((env.signals()[ELAPSED] - 1.8).abs() < 1e-12);
-        assert!(matches!(
-            env.step(0).unwrap_err().kind(),
-            GraspErrorKind::EpisodeOver
-        ));
+        assert!(matches!(env.step(0).unwrap_err().kind(), ErrorKind::EpisodeOver));
         env.reset(0);
         env.step(0).unwrap();
         env.step(4).unwrap(); // dropped: the touch sensor reads nothing, bucket 0
         assert_eq!(env.state(), 1 + 10);
         assert!(matches!(
             env.step(5).unwrap_err().kind(),
-            GraspErrorKind::ActionOutOfRange {
+            ErrorKind::ActionOutOfRange {
                 action: 5,
                 num_actions: 5
             }

@@ -72,9 +72,7 @@ mod world;
 pub use check::{CheckReport, check_env};
 pub use env::{Env, EpisodeMetrics, StepResult};
 pub use error::{ErrorKind, SimError};
-pub use grasp::{
-    GRASP_SIGNAL_NAMES, GraspEnv, GraspError, GraspErrorKind, GraspOutcome, GraspStage, GraspStep, GraspTask,
-};
+pub use grasp::{GRASP_SIGNAL_NAMES, GraspEnv, GraspOutcome, GraspStage, GraspStep, GraspTask};
 pub use render::{GifRecorder, render_camera, render_frame, render_top_down, save_png};
 pub use robot::{IR_SENSORS, IrPose, ir_intensity, wheel_kinematics};
 pub use sensors::{CameraFeatures, CameraImage, Material};
