@@ -36,11 +36,9 @@ pub fn record_greedy(dqn: &mut Dqn, env: &mut ShapedTask, seed: u64, path: &Path
     }
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let partial = path.with_extension("gif.partial");
-    recorder.save(&partial).map_err(|source| Error::Sim {
+    // `save` writes atomically (temporary file, fsync, rename, directory fsync).
+    recorder.save(path).map_err(|source| Error::Sim {
         context: context(),
         cause: source,
-    })?;
-    std::fs::rename(&partial, path).map_err(|e| Error::io(path, e))?;
-    Ok(())
+    })
 }

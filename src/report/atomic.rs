@@ -1,20 +1,21 @@
 //! Atomic file writes: a reader (or `--resume` after a crash) sees either the old file or the whole new
 //! one, never a torn half.
 
-use std::fs::{self, File, OpenOptions};
+use std::fs;
 use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::path::Path;
+
+use atomic_write_file::AtomicWriteFile;
 
 use super::error::ReportError;
-
-/// Distinguishes the temporary files of concurrent writers within one process.
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// Writes `contents` to `path` atomically: into a temporary file in the same directory, flushed to disk
 /// (`fsync`), then renamed over `path`, and the directory synced so that the rename survives a power
 /// cut. The parent directory must exist. A failed write removes its temporary file and leaves any
 /// previous `path` untouched.
+///
+/// The mechanism is the `atomic-write-file` crate's, which the libraries use for their own files too
+/// (the agent's checkpoint, the simulator's PNG and GIF): one way of writing a file in the workspace.
 ///
 /// ```
 /// # let dir = std::env::temp_dir().join(format!("robobo-atomic-doc-{}", std::process::id()));
@@ -29,61 +30,13 @@ static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// # Errors
 /// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ReportError> {
-    let temp = temp_path(path)?;
-    let result = write_and_rename(&temp, path, contents);
-    if result.is_err() {
-        // Best effort: the temporary file may not exist, and the original error is the one to report.
-        let _ = fs::remove_file(&temp);
-    }
-    result
-}
-
-/// `dir/.name.tmp-<pid>-<n>`: hidden, unique per process and call, on the same file system as `path`.
-fn temp_path(path: &Path) -> Result<PathBuf, ReportError> {
-    let Some(name) = path.file_name() else {
-        return Err(ReportError::io(
-            path,
-            "atomic write (the path has no file name)",
-            std::io::Error::from(std::io::ErrorKind::InvalidInput),
-        ));
-    };
-    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    let mut temp_name = std::ffi::OsString::from(".");
-    temp_name.push(name);
-    temp_name.push(format!(".tmp-{}-{n}", std::process::id()));
-    Ok(path.with_file_name(temp_name))
-}
-
-fn write_and_rename(temp: &Path, path: &Path, contents: &[u8]) -> Result<(), ReportError> {
-    let mut file = OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(temp)
-        .map_err(|e| ReportError::io(temp, "create the temporary file", e))?;
+    // A dropped, uncommitted `AtomicWriteFile` removes its temporary file.
+    let mut file = AtomicWriteFile::open(path)
+        .map_err(|e| ReportError::io(path, "create the temporary file", e))?;
     file.write_all(contents)
-        .map_err(|e| ReportError::io(temp, "write the temporary file", e))?;
-    file.sync_all()
-        .map_err(|e| ReportError::io(temp, "sync the temporary file to disk", e))?;
-    drop(file);
-    fs::rename(temp, path).map_err(|e| ReportError::io(path, "rename the temporary file into place", e))?;
-    sync_parent_dir(path)
-}
-
-/// Makes the rename itself durable. Only Unix can open and sync a directory.
-#[cfg(unix)]
-fn sync_parent_dir(path: &Path) -> Result<(), ReportError> {
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    File::open(parent)
-        .and_then(|dir| dir.sync_all())
-        .map_err(|e| ReportError::io(parent, "sync the directory after the rename", e))
-}
-
-#[cfg(not(unix))]
-fn sync_parent_dir(_path: &Path) -> Result<(), ReportError> {
-    Ok(())
+        .map_err(|e| ReportError::io(path, "write the temporary file", e))?;
+    file.commit()
+        .map_err(|e| ReportError::io(path, "sync and rename the temporary file into place", e))
 }
 
 /// Creates `dir` and its parents if missing.
@@ -94,6 +47,7 @@ pub(crate) fn create_dir(dir: &Path) -> Result<(), ReportError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
     use crate::report::ReportErrorKind;
 
     fn scratch(name: &str) -> PathBuf {
@@ -124,7 +78,7 @@ mod tests {
     }
 
     #[test]
-    fn a_missing_directory_is_an_io_error_naming_the_temporary_file() {
+    fn a_missing_directory_is_an_io_error_naming_the_file() {
         let dir = scratch("missing");
         let path = dir.join("no_such_dir").join("a.csv");
         let err = write_atomic(&path, b"x").unwrap_err();
@@ -135,8 +89,9 @@ mod tests {
             panic!("{err}")
         };
         assert_eq!(*operation, "create the temporary file");
-        assert!(at.starts_with(dir.join("no_such_dir")), "{}", at.display());
-        assert!(err.to_string().contains("no_such_dir/.a.csv.tmp-"), "{err}");
+        assert_eq!(at, &path);
+        assert!(err.to_string().contains("no_such_dir/a.csv"), "{err}");
+        assert!(!dir.join("no_such_dir").exists());
         fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -151,7 +106,7 @@ mod tests {
         assert!(matches!(
             err.kind(),
             ReportErrorKind::Io {
-                operation: "rename the temporary file into place",
+                operation: "sync and rename the temporary file into place",
                 ..
             }
         ));

@@ -41,12 +41,20 @@ pub enum ReproStudy {
     /// Seed 001: touching the block with any part or with the front only, a DQN per seed, with and
     /// without the stagnation penalty; episodes to 90% / 80% accuracy, table and plot into `--out`.
     Seed001(super::seed001::Seed001Args),
+    /// Seed 002: the training-curve, loss and per-seed tables of REPRODUCTION.md from grids' outputs
+    /// (`--from runs/paper`, plus side runs); nothing is trained.
+    Seed002(super::seed002::Seed002Args),
 }
 
 /// Runs the study `args` names and prints where its files are.
 pub fn run_cli(args: &ReproArgs) -> Result<(), ReproError> {
     match &args.study {
         ReproStudy::Seed001(a) => super::seed001::run_cli(a)?,
+        ReproStudy::Seed002(a) => {
+            for path in super::seed002::run_cli(a)? {
+                println!("wrote {}", path.display());
+            }
+        }
         ReproStudy::Seed000 {
             trials,
             out,

@@ -25,6 +25,7 @@ pub mod complexity;
 mod grasp_mdp;
 mod plots;
 pub mod seed001;
+pub mod seed002;
 pub mod stats;
 
 use std::fmt::Write as _;

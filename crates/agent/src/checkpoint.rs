@@ -5,8 +5,10 @@
 //! `target.*`) and
 //! `agent.ron` (the config, the shapes and the step counters). Adam's moments and the replay buffer
 //! are not saved: a loaded agent acts exactly like the saved one and can be evaluated or trained on.
+//! Each file is written atomically, the weights first: a reader sees the old file or the whole new one.
 
 use std::collections::HashMap;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use candle_core::{Device, Tensor};
@@ -46,6 +48,14 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     }
 }
 
+/// Writes `contents` to `path` atomically (a temporary file, fsync, rename, fsync of the directory), so a
+/// checkpoint file is either the old one or the whole new one, never torn.
+fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), Error> {
+    let mut file = atomic_write_file::AtomicWriteFile::open(path).map_err(io_error(path))?;
+    file.write_all(contents).map_err(io_error(path))?;
+    file.commit().map_err(io_error(path))
+}
+
 fn checkpoint_error(path: &Path, message: impl Into<String>) -> Error {
     ErrorKind::Checkpoint {
         path: path.to_path_buf(),
@@ -67,7 +77,9 @@ impl Dqn {
             }
         }
         let weights = dir.join(WEIGHTS_FILE);
-        candle_core::safetensors::save(&tensors, &weights)?;
+        let bytes = safetensors::serialize(&tensors, None)
+            .map_err(|e| checkpoint_error(&weights, e.to_string()))?;
+        write_atomic(&weights, &bytes)?;
         let meta = Meta {
             observation_len: self.observation_len(),
             image: arch.image(),
@@ -80,7 +92,7 @@ impl Dqn {
         let text = ron::ser::to_string_pretty(&meta, ron::ser::PrettyConfig::default())
             .map_err(|e| checkpoint_error(&dir.join(META_FILE), e.to_string()))?;
         let meta_path = dir.join(META_FILE);
-        std::fs::write(&meta_path, text).map_err(io_error(&meta_path))?;
+        write_atomic(&meta_path, text.as_bytes())?;
         Ok(())
     }
 
@@ -98,6 +110,7 @@ impl Dqn {
             })
         })?;
         meta.config.validate()?;
+        crate::dqn::check_checkpoint_size(&meta_path, meta.observation_len, meta.image, meta.num_actions, &meta.config)?;
         let arch = match meta.image {
             Some(image) => Architecture::for_images(
                 image,

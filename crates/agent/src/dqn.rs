@@ -17,10 +17,115 @@ const INIT_STREAM: u64 = 0;
 const ACTION_STREAM: u64 = 1;
 const REPLAY_STREAM: u64 = 2;
 
+/// A ChaCha8 stream `stream` of `seed`.
 pub(crate) fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream);
     rng
+}
+
+/// The most `f32` values one agent may hold: its weights five times (online, target, gradients, Adam's
+/// two moments), the replay buffer's observations, and the activations of its batches. 2^31 values, 8 GiB:
+/// far above any network here (the pixel CNN's agent holds about 10^8), and small enough that a size
+/// typed by mistake is refused instead of ending the process on a failed allocation.
+pub const MAX_AGENT_VALUES: f64 = 2_147_483_648.0;
+
+/// Refuses an agent whose memory would pass [`MAX_AGENT_VALUES`], before anything is built. Computed in
+/// `f64` from the raw sizes, so that no size, however large, can overflow; it over-approximates what
+/// the network, the learner and the buffer allocate. `image` is `(channels, height, width)` for an agent
+/// on images, else `None` and the observation is `observation_len` flat values.
+fn check_size(
+    observation_len: usize,
+    image: Option<(usize, usize, usize)>,
+    num_actions: usize,
+    config: &DqnConfig,
+) -> Result<(), Error> {
+    let f = |n: usize| n as f64;
+    let batch = f(config.batch_size);
+    let (mut params, mut activations) = (0.0f64, 0.0f64);
+    let mut features = f(observation_len);
+    if let Some((c, h, w)) = image {
+        let frames = if config.lstm.is_some() { f(c) } else { 1.0 };
+        let (mut c, mut h, mut w) = (if config.lstm.is_some() { 1.0 } else { f(c) }, f(h), f(w));
+        for layer in &config.conv_layers {
+            let (k, stride) = (f(layer.kernel), f(layer.stride).max(1.0));
+            let (oh, ow) = (((h - k) / stride).floor().max(0.0) + 1.0, ((w - k) / stride).floor().max(0.0) + 1.0);
+            let out = f(layer.channels);
+            params += out * c * k * k + out;
+            // im2col columns, the output, and their gradients, per image of the batch.
+            activations += 2.0 * frames * batch * (c * k * k * oh * ow + out * oh * ow);
+            (c, h, w) = (out, oh, ow);
+        }
+        features = c * h * w;
+        if let Some(units) = config.lstm {
+            let units = f(units);
+            params += 4.0 * units * (features + units + 2.0);
+            activations += frames * batch * (8.0 * units + features);
+            features = units;
+        }
+        activations += batch * f(observation_len);
+    }
+    let mut width = features;
+    for &next in config.hidden_sizes.iter().chain(std::iter::once(&num_actions)) {
+        params += (width + 1.0) * f(next);
+        activations += 4.0 * batch * (width + f(next));
+        width = f(next);
+    }
+    let replay = 2.0 * f(config.buffer_size) * f(observation_len);
+    let total = 5.0 * params + replay + 3.0 * activations;
+    if total <= MAX_AGENT_VALUES {
+        return Ok(());
+    }
+    let field = if replay >= 5.0 * params && replay >= 3.0 * activations {
+        "buffer_size"
+    } else if 5.0 * params >= 3.0 * activations {
+        if config.conv_layers.is_empty() && config.lstm.is_none() {
+            "hidden_sizes"
+        } else {
+            "conv_layers"
+        }
+    } else {
+        "batch_size"
+    };
+    Err(Error::invalid(
+        field,
+        format!(
+            "the agent would hold {total:.3e} values ({params:.3e} weights, 5 copies; {replay:.3e} in the replay \
+             buffer; {activations:.3e} activations, 3 batches), more than the limit of {MAX_AGENT_VALUES:.3e} \
+             (8 GiB): make the network, the buffer or the batch smaller"
+        ),
+    ))
+}
+
+/// [`check_size`] for a checkpoint's `agent.ron` at `path`, whose sizes are read from a file too; an
+/// image's size must be representable.
+pub(crate) fn check_checkpoint_size(
+    path: &std::path::Path,
+    observation_len: usize,
+    image: Option<(usize, usize, usize)>,
+    num_actions: usize,
+    config: &DqnConfig,
+) -> Result<(), Error> {
+    let refuse = |message: String| {
+        Error::from(crate::error::ErrorKind::Checkpoint {
+            path: path.to_path_buf(),
+            message,
+        })
+    };
+    if observation_len == 0 || num_actions == 0 {
+        return Err(refuse(format!(
+            "observation_len {observation_len} and num_actions {num_actions} must be at least 1"
+        )));
+    }
+    if let Some((c, h, w)) = image
+        && c.checked_mul(h).and_then(|n| n.checked_mul(w)) != Some(observation_len)
+    {
+        return Err(refuse(format!(
+            "observation_len {observation_len} does not match the image {:?}",
+            (c, h, w)
+        )));
+    }
+    check_size(observation_len, image, num_actions, config).map_err(|e| refuse(e.to_string()))
 }
 
 /// A Deep Q-Network agent: online and target networks, Adam, a replay buffer, epsilon-greedy
@@ -100,6 +205,7 @@ impl Dqn {
         if num_actions == 0 {
             return Err(Error::shape("number of actions (at least)", 1, 0));
         }
+        check_size(observation_len, None, num_actions, config)?;
         let arch = Architecture::new(observation_len, &config.hidden_sizes, num_actions);
         let params = arch.init_params(&mut stream(seed, INIT_STREAM));
         Ok(Self::from_parts(config.clone(), arch, params, seed))
@@ -115,12 +221,18 @@ impl Dqn {
         seed: u64,
     ) -> Result<Self, Error> {
         config.validate()?;
-        if image.0 * image.1 * image.2 == 0 {
+        let Some(pixels) = image
+            .0
+            .checked_mul(image.1)
+            .and_then(|n| n.checked_mul(image.2))
+            .filter(|&n| n > 0)
+        else {
             return Err(Error::shape("image size (at least)", 1, 0));
-        }
+        };
         if num_actions == 0 {
             return Err(Error::shape("number of actions (at least)", 1, 0));
         }
+        check_size(pixels, Some(image), num_actions, config)?;
         let arch = Architecture::for_images(
             image,
             &config.conv_layers,
@@ -132,6 +244,7 @@ impl Dqn {
         Ok(Self::from_parts(config.clone(), arch, params, seed))
     }
 
+    /// Assembles an agent from a built network; the caller has passed [`check_size`].
     pub(crate) fn from_parts(config: DqnConfig, arch: Architecture, params: Vec<f32>, seed: u64) -> Self {
         let widest = arch.sizes().iter().copied().max().unwrap_or(0);
         let observation_len = arch.input_len();

@@ -75,12 +75,18 @@ impl Learner {
         let b = batch.len();
         let n_obs = self.arch.input_len();
         let n_act = self.arch.output_len();
-        if batch.observations.len() != b * n_obs || batch.next_observations.len() != b * n_obs {
-            return Err(Error::shape(
-                "batch observations",
-                b * n_obs,
-                batch.observations.len(),
-            ));
+        if b == 0 {
+            return Err(Error::shape("batch transitions (at least one)", 1, 0));
+        }
+        for (what, expected, len) in [
+            ("batch observations", b * n_obs, batch.observations.len()),
+            ("batch next observations", b * n_obs, batch.next_observations.len()),
+            ("batch rewards", b, batch.rewards.len()),
+            ("batch terminated flags", b, batch.terminated.len()),
+        ] {
+            if len != expected {
+                return Err(Error::shape(what, expected, len));
+            }
         }
         if let Some(&a) = batch.actions.iter().find(|&&a| a as usize >= n_act) {
             return Err(Error::shape(

@@ -112,6 +112,14 @@ pub enum TabularErrorKind {
         /// The limit.
         iterations: usize,
     },
+    /// A model of this many states and actions would need more than
+    /// [`TabularModel::MAX_TRANSITION_ENTRIES`] transition counters (or has no state or no action).
+    ModelSize {
+        /// The number of states asked for.
+        num_states: usize,
+        /// The number of actions asked for.
+        num_actions: usize,
+    },
 }
 
 impl TabularError {
@@ -152,6 +160,15 @@ impl fmt::Display for TabularError {
                 write!(f, "{what}: expected {expected} values, found {found}")
             }
             TabularErrorKind::Singular => write!(f, "I - gamma P is singular: P is not (sub)stochastic"),
+            TabularErrorKind::ModelSize {
+                num_states,
+                num_actions,
+            } => write!(
+                f,
+                "a tabular model of {num_states} states and {num_actions} actions is not possible: it needs \
+                 at least one of each and at most {} transition counters (states x actions x states)",
+                TabularModel::MAX_TRANSITION_ENTRIES
+            ),
             TabularErrorKind::NotConverged { iterations } => {
                 write!(f, "policy iteration did not stabilise in {iterations} iterations")
             }
@@ -181,15 +198,32 @@ pub struct TabularModel {
 }
 
 impl TabularModel {
-    /// An empty model.
-    pub fn new(num_states: usize, num_actions: usize) -> TabularModel {
-        TabularModel {
+    /// The most transition counters (`states x actions x states`) a model may hold: 2^27, half a GiB of
+    /// `u32` counts. The tabular learner is for small finite MDPs (seed 000's grasp model has tens of
+    /// states); a larger table is refused rather than allocated.
+    pub const MAX_TRANSITION_ENTRIES: usize = 1 << 27;
+
+    /// An empty model of `num_states` states and `num_actions` actions.
+    ///
+    /// # Errors
+    /// [`TabularErrorKind::ModelSize`] when either is zero or `states x actions x states` exceeds
+    /// [`TabularModel::MAX_TRANSITION_ENTRIES`].
+    pub fn new(num_states: usize, num_actions: usize) -> Result<TabularModel, TabularError> {
+        let entries = num_states
+            .checked_mul(num_actions)
+            .and_then(|n| n.checked_mul(num_states))
+            .filter(|&n| n > 0 && n <= Self::MAX_TRANSITION_ENTRIES)
+            .ok_or(TabularErrorKind::ModelSize {
+                num_states,
+                num_actions,
+            })?;
+        Ok(TabularModel {
             num_states,
             num_actions,
-            next_counts: vec![0; num_states * num_actions * num_states],
+            next_counts: vec![0; entries],
             visits: vec![0; num_states * num_actions],
             reward_sums: vec![0.0; num_states * num_actions],
-        }
+        })
     }
 
     /// The number of states.
@@ -291,7 +325,7 @@ pub fn explore<E: FiniteMdp>(env: &mut E, budget: Budget, seed: u64) -> Result<E
         }
     };
     let (num_states, num_actions) = (env.num_states(), env.num_actions());
-    let mut model = TabularModel::new(num_states, num_actions);
+    let mut model = TabularModel::new(num_states, num_actions)?;
     let mut actions = ChaCha8Rng::seed_from_u64(seed);
     let mut episode_seeds = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
     let started = Instant::now();
@@ -434,7 +468,7 @@ impl Policy {
 /// use agent::{policy_iteration, TabularModel};
 ///
 /// // One state, two actions that both end the episode: action 1 pays more.
-/// let mut model = TabularModel::new(1, 2);
+/// let mut model = TabularModel::new(1, 2)?;
 /// model.record(0, 0, 0.5, None)?;
 /// model.record(0, 1, 2.0, None)?;
 /// model.record(0, 1, 1.0, None)?; // mean 1.5
@@ -598,7 +632,7 @@ mod tests {
 
     #[test]
     fn untried_actions_are_never_chosen() {
-        let mut model = TabularModel::new(2, 3);
+        let mut model = TabularModel::new(2, 3).unwrap();
         // In state 0 only action 2 was tried, and it pays -1: it stays chosen though an untried action
         // would "value" 0.
         model.record(0, 2, -1.0, Some(1)).unwrap();
@@ -614,5 +648,23 @@ mod tests {
                 num_states: 2
             }
         ));
+    }
+
+    #[test]
+    fn a_model_too_large_or_empty_is_refused_not_allocated() {
+        // 2^16 states x 4 actions x 2^16 states = 2^34 counters, 128 times the limit; the product of
+        // two huge sizes would overflow usize.
+        for (states, actions) in [(1 << 16, 4), (usize::MAX / 2, 3), (0, 2), (5, 0)] {
+            let error = TabularModel::new(states, actions).unwrap_err();
+            assert!(matches!(
+                error.kind(),
+                TabularErrorKind::ModelSize { num_states, num_actions }
+                    if *num_states == states && *num_actions == actions
+            ));
+        }
+        // The largest square table just fits: 2^13 x 2 x 2^13 = 2^27.
+        assert_eq!(TabularModel::MAX_TRANSITION_ENTRIES, 1 << 27);
+        assert!(TabularModel::new(1 << 13, 2).is_ok());
+        assert!(TabularModel::new((1 << 13) + 1, 2).is_err());
     }
 }

@@ -648,3 +648,69 @@ fn a_checkpoint_that_disagrees_with_its_weights_is_refused() {
     assert!(text.contains("[128, 6]") && text.contains("[128, 7]"), "{text}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_batch_with_short_or_missing_columns_is_refused_and_changes_nothing() {
+    let mut dqn = Dqn::new(7, 4, &small_config(), 3).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let good = random_batch(&mut rng, 16, 7, 4);
+    let before = dqn.parameters().to_vec();
+    let mut short_rewards = good.clone();
+    short_rewards.rewards.pop();
+    let mut short_flags = good.clone();
+    short_flags.terminated.truncate(3);
+    let mut short_next = good.clone();
+    short_next.next_observations.truncate(7 * 15);
+    let empty = random_batch(&mut rng, 0, 7, 4);
+    for (batch, message) in [
+        (&short_rewards, "batch rewards: expected length 16, found 15"),
+        (&short_flags, "batch terminated flags: expected length 16, found 3"),
+        (&short_next, "batch next observations: expected length 112, found 105"),
+        (&empty, "batch transitions (at least one): expected length 1, found 0"),
+    ] {
+        let error = dqn.train_on_batch(batch).unwrap_err();
+        assert_eq!(error.to_string(), message);
+    }
+    assert_eq!(dqn.parameters(), &before[..], "a refused batch must not move the weights");
+    // The same batch, whole, trains.
+    dqn.train_on_batch(&good).unwrap();
+    assert_ne!(dqn.parameters(), &before[..]);
+}
+
+#[test]
+fn an_agent_too_large_to_allocate_is_refused_before_anything_is_built() {
+    let huge_buffer = DqnConfig {
+        buffer_size: 1 << 40,
+        ..Default::default()
+    };
+    let error = Dqn::new(14, 5, &huge_buffer, 0).unwrap_err().to_string();
+    assert!(error.contains("buffer_size") && error.contains("more than the limit"), "{error}");
+    let wide = DqnConfig {
+        hidden_sizes: vec![1 << 20, 1 << 20],
+        ..Default::default()
+    };
+    let error = Dqn::new(14, 5, &wide, 0).unwrap_err().to_string();
+    assert!(error.contains("hidden_sizes"), "{error}");
+    // Sizes whose products overflow usize are refused, not wrapped or panicked on.
+    let error = Dqn::new(usize::MAX / 2, 5, &DqnConfig::default(), 0).unwrap_err().to_string();
+    assert!(error.contains("more than the limit"), "{error}");
+    let error = Dqn::for_images((usize::MAX, 2, 2), 5, &DqnConfig::default(), 0)
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("image size"), "{error}");
+    let big_batch = DqnConfig {
+        batch_size: 1 << 26,
+        buffer_size: 1 << 26,
+        ..Default::default()
+    };
+    let error = Dqn::new(14, 5, &big_batch, 0).unwrap_err().to_string();
+    assert!(error.contains("buffer_size") || error.contains("batch_size"), "{error}");
+    // The shipped sizes stay well inside: the default MLP, and the seed's pixel CNN on 4 x 64 x 64.
+    assert!(Dqn::new(14, 5, &DqnConfig::default(), 0).is_ok());
+    let cnn = DqnConfig::from_path(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/agents/seed001/cnn.ron"
+    ))
+    .unwrap();
+    assert!(Dqn::for_images((4, 64, 64), 5, &cnn, 0).is_ok());
+}

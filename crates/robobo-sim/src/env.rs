@@ -80,7 +80,12 @@ pub struct Env {
 
 impl Env {
     /// An environment for `task`, already reset with seed 0.
+    ///
+    /// # Errors
+    /// The task breaks one of a task file's rules ([`Task::validate`]): a task built or changed in code
+    /// is checked as strictly as one loaded from a file.
     pub fn new(task: &Task) -> Result<Env, SimError> {
+        task.validate()?;
         let drives = task
             .actions
             .iter()

@@ -36,9 +36,10 @@ pub enum ErrorKind {
     Invalid {
         /// The file or origin name.
         origin: String,
-        /// 1-based line of the field's key (of the file's start when it cannot be found).
+        /// 1-based line of the field's key (of the file's start when it cannot be found); 0 for a task
+        /// built in code, which has no file ([`crate::Task::validate`]).
         line: usize,
-        /// 1-based column of the field's key.
+        /// 1-based column of the field's key; 0 for a task built in code.
         column: usize,
         /// The field's path, e.g. `camera.width`.
         field: String,
@@ -105,6 +106,17 @@ impl SimError {
             message: message.into(),
         })
     }
+
+    /// An [`ErrorKind::Invalid`] of a task built in code: no file, so no position (line and column 0).
+    pub(crate) fn invalid_in_code(origin: &str, field: &str, message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Invalid {
+            origin: origin.to_owned(),
+            line: 0,
+            column: 0,
+            field: field.to_owned(),
+            message: message.into(),
+        })
+    }
 }
 
 /// Line and column (1-based) of the first `key:` for the last segment of a dotted field path whose
@@ -154,6 +166,13 @@ impl fmt::Display for SimError {
                 column,
                 message,
             } => write!(f, "{origin}:{line}:{column}: {message}"),
+            ErrorKind::Invalid {
+                origin,
+                line,
+                column,
+                field,
+                message,
+            } if *line == 0 => write!(f, "{origin}: field `{field}`: {message}"),
             ErrorKind::Invalid {
                 origin,
                 line,

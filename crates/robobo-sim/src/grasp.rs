@@ -72,6 +72,11 @@ const STEP_SECONDS: usize = 9;
 const ELAPSED: usize = 10;
 const STAGE: usize = 11;
 
+/// The most pressure (and speed) levels a grasp task may declare: its actions.
+pub const MAX_GRASP_LEVELS: usize = 64;
+/// The most touch buckets a grasp task may declare (its learner has `1 + 2 * touch_buckets` states).
+pub const MAX_TOUCH_BUCKETS: usize = 1_000;
+
 /// The file's shape: plain serde, unknown fields rejected. Compiled into [`GraspTask`].
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, rename = "GraspTask")]
@@ -143,8 +148,14 @@ impl GraspTask {
             })
         })?;
         let bad = |field: &str, message: String| SimError::invalid(origin, source, field, message);
-        if raw.pressure_levels.is_empty() {
-            return Err(bad("pressure_levels", "needs at least one level".into()));
+        if raw.pressure_levels.is_empty() || raw.pressure_levels.len() > MAX_GRASP_LEVELS {
+            return Err(bad(
+                "pressure_levels",
+                format!(
+                    "needs 1..={MAX_GRASP_LEVELS} levels (got {})",
+                    raw.pressure_levels.len()
+                ),
+            ));
         }
         if let Some(p) = raw
             .pressure_levels
@@ -191,8 +202,11 @@ impl GraspTask {
                 return Err(bad(field, format!("must be finite and at least 0 (got {value})")));
             }
         }
-        if raw.touch_buckets == 0 {
-            return Err(bad("touch_buckets", "must be at least 1 (got 0)".into()));
+        if !(1..=MAX_TOUCH_BUCKETS).contains(&raw.touch_buckets) {
+            return Err(bad(
+                "touch_buckets",
+                format!("must be in 1..={MAX_TOUCH_BUCKETS} (got {})", raw.touch_buckets),
+            ));
         }
         Ok(GraspTask {
             name: raw.name,
@@ -228,15 +242,15 @@ impl GraspTask {
         self.pressure_levels.len()
     }
 
-    /// The number of discrete states: `1 + 2 * touch_buckets`.
+    /// The number of discrete states: `1 + 2 * touch_buckets` (saturating, for a task built in code).
     pub fn num_states(&self) -> usize {
-        1 + 2 * self.touch_buckets
+        self.touch_buckets.saturating_mul(2).saturating_add(1)
     }
 
     /// The touch bucket of a reading in `[0, 1]`.
     pub fn touch_bucket(&self, touch: f64) -> usize {
         let b = (touch.clamp(0.0, 1.0) * self.touch_buckets as f64).floor() as usize;
-        b.min(self.touch_buckets - 1)
+        b.min(self.touch_buckets.saturating_sub(1))
     }
 }
 

@@ -1,8 +1,9 @@
 //! Pictures of an environment: a top-down view, the camera's image, and episode GIFs.
 
-use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::Path;
+
+use atomic_write_file::AtomicWriteFile;
 
 use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, Frame, Rgb, RgbImage, RgbaImage};
@@ -202,17 +203,35 @@ pub fn render_frame(env: &Env, size: u32) -> RgbImage {
     frame
 }
 
-/// Saves an image as PNG.
+/// Saves an image as PNG, atomically: a reader sees the old file or the whole new one, never a torn half.
 pub fn save_png(image: &RgbImage, path: impl AsRef<Path>) -> Result<(), SimError> {
     let path = path.as_ref();
-    image
-        .save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| {
-            SimError::new(ErrorKind::Image {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })
+    write_atomic(path, |out| {
+        image
+            .write_to(out, image::ImageFormat::Png)
+            .map_err(|e| e.to_string())
+    })
+}
+
+/// Writes `path` through `encode` atomically (a temporary file in the same directory, fsync, rename, fsync
+/// of the directory: the `atomic-write-file` crate, the workspace's one way of writing a file); an error
+/// leaves any previous file untouched.
+fn write_atomic(
+    path: &Path,
+    encode: impl FnOnce(&mut BufWriter<&mut AtomicWriteFile>) -> Result<(), String>,
+) -> Result<(), SimError> {
+    let image_error = |message: String| {
+        SimError::new(ErrorKind::Image {
+            path: path.to_path_buf(),
+            message,
         })
+    };
+    let mut file = AtomicWriteFile::open(path).map_err(|e| image_error(e.to_string()))?;
+    let mut out = BufWriter::new(&mut file);
+    encode(&mut out).map_err(image_error)?;
+    out.flush().map_err(|e| image_error(e.to_string()))?;
+    drop(out);
+    file.commit().map_err(|e| image_error(e.to_string()))
 }
 
 /// Records an episode frame by frame ([`render_frame`]) and writes it as a looping GIF.
@@ -243,28 +262,61 @@ impl GifRecorder {
         &self.frames
     }
 
-    /// Writes the GIF.
+    /// Writes the GIF, atomically (as [`save_png`]).
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), SimError> {
-        let path = path.as_ref();
-        let image_error = |message: String| {
-            SimError::new(ErrorKind::Image {
-                path: path.to_path_buf(),
-                message,
-            })
-        };
-        let file = File::create(path).map_err(|e| image_error(e.to_string()))?;
-        // Speed 10 of 1..30: NeuQuant's default trade-off; the palette is small anyway.
-        let mut encoder = GifEncoder::new_with_speed(BufWriter::new(file), 10);
-        encoder
-            .set_repeat(Repeat::Infinite)
-            .map_err(|e| image_error(e.to_string()))?;
-        for image in &self.frames {
-            let rgba: RgbaImage = image::DynamicImage::ImageRgb8(image.clone()).into_rgba8();
-            let frame = Frame::from_parts(rgba, 0, 0, Delay::from_numer_denom_ms(self.frame_ms, 1));
+        write_atomic(path.as_ref(), |out| {
+            // Speed 10 of 1..30: NeuQuant's default trade-off; the palette is small anyway.
+            let mut encoder = GifEncoder::new_with_speed(out, 10);
             encoder
-                .encode_frame(frame)
-                .map_err(|e| image_error(e.to_string()))?;
-        }
-        Ok(())
+                .set_repeat(Repeat::Infinite)
+                .map_err(|e| e.to_string())?;
+            for image in &self.frames {
+                let rgba: RgbaImage = image::DynamicImage::ImageRgb8(image.clone()).into_rgba8();
+                let frame = Frame::from_parts(rgba, 0, 0, Delay::from_numer_denom_ms(self.frame_ms, 1));
+                encoder.encode_frame(frame).map_err(|e| e.to_string())?;
+            }
+            Ok(())
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("robobo-sim-render-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn entries(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn a_failed_encoding_leaves_the_previous_file_whole_and_no_temporary() {
+        let dir = scratch("atomic");
+        let path = dir.join("frame.png");
+        let image = RgbImage::from_pixel(4, 3, Rgb([10, 200, 30]));
+        save_png(&image, &path).unwrap();
+        let before = std::fs::read(&path).unwrap();
+        assert_eq!(image::open(&path).unwrap().to_rgb8(), image);
+        // A 0 x 0 image cannot be encoded as PNG: the encoder fails after the file was opened. A plain
+        // write would have truncated the old file by then.
+        let error = save_png(&RgbImage::new(0, 0), &path).unwrap_err();
+        assert!(
+            matches!(error.kind(), ErrorKind::Image { path: p, .. } if p == &path),
+            "{error}"
+        );
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+        assert_eq!(entries(&dir), vec!["frame.png".to_string()]);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -453,10 +453,102 @@ impl Task {
     pub fn action_names(&self) -> Vec<&str> {
         self.actions.iter().map(|a| a.name.as_str()).collect()
     }
+
+    /// Checks the rules a task file must obey (ranges, counts, consistency) on a task built or changed
+    /// in code; [`crate::Env::new`] calls it. The error names the field, without a file position (the
+    /// task has no file), e.g. `my task: field `observation`: part 0: Pixels frames must be in 1..=8
+    /// (got 0)`.
+    pub fn validate(&self) -> Result<(), SimError> {
+        check(self, &|field, message| {
+            SimError::invalid_in_code(&self.origin, field, message)
+        })
+    }
 }
 
+/// The raw file's values in the validated shape, then [`check`]ed with errors located in `source`.
 fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError> {
-    let bad = |field: &str, message: String| SimError::invalid(origin, source, field, message);
+    let physics = raw.physics.map_or_else(PhysicsSpec::default, |p| PhysicsSpec {
+        dt: p.dt,
+        action_duration: p.action_duration,
+        // A saturating cast (NaN gives 0); `check` refuses a count that is not the whole ratio.
+        substeps: (p.action_duration / p.dt).round() as u32,
+    });
+    let task = Task {
+        name: raw.name,
+        origin: origin.to_owned(),
+        kind: raw.kind,
+        arena_size: raw.arena.size,
+        wall_height: raw.arena.wall_height,
+        physics,
+        time_limit: raw.time_limit,
+        layout: raw.layout,
+        start_heading: raw.start_heading,
+        obstacles: raw.obstacles.map(|o| ObstacleSpec {
+            count: o.count,
+            min_size: o.min_size,
+            max_size: o.max_size,
+            height: o.height,
+            clear_radius: o.clear_radius,
+        }),
+        food: raw.food.map(|f| FoodSpec {
+            count: f.count,
+            size: f.size,
+            height: f.height,
+            positions: f.positions,
+        }),
+        block: raw.block.map(|b| BlockSpec {
+            size: b.size,
+            height: b.height,
+            mass: b.mass,
+            friction: b.friction,
+            floor_damping: b.floor_damping,
+            distance: b.distance,
+            bearing_deg: b.bearing_deg,
+        }),
+        target: raw.target.map(|t| TargetSpec {
+            size: t.size,
+            distance_from_block: t.distance_from_block,
+            bearing_deg: t.bearing_deg,
+        }),
+        pusher: raw.pusher,
+        ir: IrSpec {
+            range: raw.ir.range,
+            rays: raw.ir.rays,
+            fan_deg: raw.ir.fan_deg,
+            noise: raw.ir.noise,
+        },
+        camera: CameraSpec {
+            width: raw.camera.width,
+            height: raw.camera.height,
+            hfov_deg: raw.camera.hfov_deg,
+            pan_deg: raw.camera.pan_deg,
+            tilt_deg: raw.camera.tilt_deg,
+            mount_height: raw.camera.mount_height,
+        },
+        actions: raw.actions,
+        observation: raw.observation,
+    };
+    check(&task, &|field, message| {
+        SimError::invalid(origin, source, field, message)
+    })?;
+    Ok(task)
+}
+
+/// The largest `time_limit` a task may set (agent steps per episode): an episode's work is bounded by it.
+pub const MAX_TIME_LIMIT: u32 = 1_000_000;
+/// The most food blocks a task may place (seeded or at explicit positions).
+pub const MAX_FOOD: u32 = 1_000;
+/// The most actions a task may declare.
+pub const MAX_ACTIONS: usize = 256;
+/// The most parts an observation may list.
+pub const MAX_OBSERVATION_PARTS: usize = 64;
+
+/// Every range and consistency rule of a task; `bad(field, message)` makes the error, located in a file or
+/// not. Shared by loading ([`Task::from_ron_str`]) and [`Task::validate`], so a task built in code obeys
+/// the same rules as one read from a file. Every size and count has an upper bound, and sums are
+/// computed without overflow, so the work a valid task asks for (placements, rays, pixels, steps) is
+/// bounded.
+fn check(task: &Task, bad: &dyn Fn(&str, String) -> SimError) -> Result<(), SimError> {
     let positive = |field: &str, value: f64| {
         if value.is_finite() && value > 0.0 {
             Ok(value)
@@ -472,139 +564,111 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
         }
     };
 
-    if raw.name.trim().is_empty() {
+    if task.name.trim().is_empty() {
         return Err(bad("name", "must not be empty".into()));
     }
-    let arena_size = in_range("arena.size", raw.arena.size, 0.8, 20.0)?;
-    let wall_height = positive("arena.wall_height", raw.arena.wall_height)?;
-    let physics = match raw.physics {
-        None => PhysicsSpec::default(),
-        Some(p) => {
-            let dt = in_range("physics.dt", p.dt, 0.001, 0.1)?;
-            let duration = in_range("physics.action_duration", p.action_duration, dt, 5.0)?;
-            let substeps = (duration / dt).round();
-            if ((substeps * dt) - duration).abs() > 1e-9 * duration.max(1.0) {
-                return Err(bad(
-                    "physics.action_duration",
-                    format!("must be a whole number of physics steps of {dt} s (got {duration})"),
-                ));
-            }
-            PhysicsSpec {
-                dt,
-                action_duration: duration,
-                substeps: substeps as u32,
-            }
-        }
-    };
-    if raw.time_limit == 0 {
-        return Err(bad("time_limit", "must be at least 1 (got 0)".into()));
+    let arena_size = in_range("arena.size", task.arena_size, 0.8, 20.0)?;
+    positive("arena.wall_height", task.wall_height)?;
+    let p = task.physics;
+    let dt = in_range("physics.dt", p.dt, 0.001, 0.1)?;
+    let duration = in_range("physics.action_duration", p.action_duration, dt, 5.0)?;
+    let substeps = (duration / dt).round();
+    if ((substeps * dt) - duration).abs() > 1e-9 * duration.max(1.0) || f64::from(p.substeps) != substeps
+    {
+        return Err(bad(
+            "physics.action_duration",
+            format!("must be a whole number of physics steps of {dt} s (got {duration})"),
+        ));
     }
-    if let StartHeading::Degrees(d) = raw.start_heading
+    if !(1..=MAX_TIME_LIMIT).contains(&task.time_limit) {
+        return Err(bad(
+            "time_limit",
+            format!("must be in 1..={MAX_TIME_LIMIT} (got {})", task.time_limit),
+        ));
+    }
+    if let StartHeading::Degrees(d) = task.start_heading
         && !d.is_finite()
     {
         return Err(bad("start_heading", format!("must be finite (got {d})")));
     }
 
-    let obstacles = match raw.obstacles {
-        None => None,
-        Some(o) => {
-            let min_size = positive("obstacles.min_size", o.min_size)?;
-            let max_size = in_range(
-                "obstacles.max_size",
-                o.max_size,
-                min_size,
-                crate::world::CELL * 0.7,
-            )?;
-            Some(ObstacleSpec {
-                count: o.count,
-                min_size,
-                max_size,
-                height: positive("obstacles.height", o.height)?,
-                clear_radius: in_range("obstacles.clear_radius", o.clear_radius, 0.2, arena_size / 2.0)?,
-            })
+    if let Some(o) = task.obstacles {
+        let min_size = positive("obstacles.min_size", o.min_size)?;
+        in_range("obstacles.max_size", o.max_size, min_size, crate::world::CELL * 0.7)?;
+        positive("obstacles.height", o.height)?;
+        in_range("obstacles.clear_radius", o.clear_radius, 0.2, arena_size / 2.0)?;
+    }
+    if let Some(f) = &task.food {
+        if f.count > MAX_FOOD {
+            return Err(bad(
+                "food.count",
+                format!("must be at most {MAX_FOOD} (got {})", f.count),
+            ));
         }
-    };
-    let food = match raw.food {
-        None => None,
-        Some(f) => {
-            if let Some(ps) = &f.positions {
-                if ps.len() != f.count as usize {
-                    return Err(bad(
-                        "food.positions",
-                        format!("lists {} positions for a count of {}", ps.len(), f.count),
-                    ));
-                }
-                let edge = arena_size / 2.0 - f.size;
-                for &(x, y) in ps {
-                    in_range("food.positions", x, -edge, edge)?;
-                    in_range("food.positions", y, -edge, edge)?;
-                }
+        if let Some(ps) = &f.positions {
+            if ps.len() != f.count as usize {
+                return Err(bad(
+                    "food.positions",
+                    format!("lists {} positions for a count of {}", ps.len(), f.count),
+                ));
             }
-            Some(FoodSpec {
-                count: f.count,
-                size: in_range("food.size", f.size, 0.01, crate::world::CELL * 0.7)?,
-                height: positive("food.height", f.height)?,
-                positions: f.positions,
-            })
-        }
-    };
-    let block = match raw.block {
-        None => None,
-        Some(b) => {
-            let (lo, hi) = b.distance;
-            in_range("block.distance", lo, 0.2, arena_size / 2.0)?;
-            in_range("block.distance", hi, lo, arena_size / 2.0)?;
-            Some(BlockSpec {
-                size: in_range("block.size", b.size, 0.02, 0.3)?,
-                height: positive("block.height", b.height)?,
-                mass: positive("block.mass", b.mass)?,
-                friction: in_range("block.friction", b.friction, 0.0, 2.0)?,
-                floor_damping: in_range("block.floor_damping", b.floor_damping, 0.0, 100.0)?,
-                distance: b.distance,
-                bearing_deg: in_range("block.bearing_deg", b.bearing_deg, 0.0, 180.0)?,
-            })
-        }
-    };
-    let target = match raw.target {
-        None => None,
-        Some(t) => {
-            if block.is_none() {
-                return Err(bad("target", "a target area needs a `block` to deliver".into()));
+            let edge = arena_size / 2.0 - f.size;
+            for &(x, y) in ps {
+                in_range("food.positions", x, -edge, edge)?;
+                in_range("food.positions", y, -edge, edge)?;
             }
-            let (lo, hi) = t.distance_from_block;
-            in_range("target.distance_from_block", lo, 0.0, arena_size)?;
-            in_range("target.distance_from_block", hi, lo, arena_size)?;
-            Some(TargetSpec {
-                size: in_range("target.size", t.size, 0.05, arena_size / 2.0)?,
-                distance_from_block: t.distance_from_block,
-                bearing_deg: in_range("target.bearing_deg", t.bearing_deg, 0.0, 180.0)?,
-            })
         }
-    };
-    match raw.kind {
-        TaskKind::Collect if food.as_ref().is_none_or(|f| f.count == 0) => {
+        in_range("food.size", f.size, 0.01, crate::world::CELL * 0.7)?;
+        positive("food.height", f.height)?;
+    }
+    if let Some(b) = task.block {
+        let (lo, hi) = b.distance;
+        in_range("block.distance", lo, 0.2, arena_size / 2.0)?;
+        in_range("block.distance", hi, lo, arena_size / 2.0)?;
+        in_range("block.size", b.size, 0.02, 0.3)?;
+        positive("block.height", b.height)?;
+        positive("block.mass", b.mass)?;
+        in_range("block.friction", b.friction, 0.0, 2.0)?;
+        in_range("block.floor_damping", b.floor_damping, 0.0, 100.0)?;
+        in_range("block.bearing_deg", b.bearing_deg, 0.0, 180.0)?;
+    }
+    if let Some(t) = task.target {
+        if task.block.is_none() {
+            return Err(bad("target", "a target area needs a `block` to deliver".into()));
+        }
+        let (lo, hi) = t.distance_from_block;
+        in_range("target.distance_from_block", lo, 0.0, arena_size)?;
+        in_range("target.distance_from_block", hi, lo, arena_size)?;
+        in_range("target.size", t.size, 0.05, arena_size / 2.0)?;
+        in_range("target.bearing_deg", t.bearing_deg, 0.0, 180.0)?;
+    }
+    match task.kind {
+        TaskKind::Collect if task.food.as_ref().is_none_or(|f| f.count == 0) => {
             return Err(bad("food", "a Collect task needs `food` with count >= 1".into()));
         }
-        TaskKind::PushHome if target.is_none() => {
+        TaskKind::PushHome if task.target.is_none() => {
             return Err(bad(
                 "target",
                 "a PushHome task needs a `block` and a `target`".into(),
             ));
         }
-        TaskKind::TouchAny | TaskKind::TouchFront if block.is_none() => {
+        TaskKind::TouchAny | TaskKind::TouchFront if task.block.is_none() => {
             return Err(bad("block", "a touch task needs a `block` to touch".into()));
         }
         _ => {}
     }
-    // Obstacles and food share the placement grid's free cells.
-    let cells = crate::world::free_cell_count(arena_size, obstacles.map_or(0.35, |o| o.clear_radius));
-    let seeded_food = food
+    // Obstacles and food share the placement grid's free cells. The sum is taken in u64: two u32
+    // counts near u32::MAX must not wrap into a small number that passes.
+    let cells = crate::world::free_cell_count(arena_size, task.obstacles.map_or(0.35, |o| o.clear_radius));
+    let seeded_food = task
+        .food
         .as_ref()
         .filter(|f| f.positions.is_none())
         .map_or(0, |f| f.count);
-    let wanted = obstacles.map_or(0, |o| o.count) + seeded_food;
-    if wanted as usize > cells.saturating_sub(6) {
-        let field = if food.is_some() {
+    let wanted = u64::from(task.obstacles.map_or(0, |o| o.count)) + u64::from(seeded_food);
+    let free = cells.saturating_sub(6) as u64;
+    if wanted > free {
+        let field = if seeded_food > 0 {
             "food.count"
         } else {
             "obstacles.count"
@@ -612,54 +676,59 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
         return Err(bad(
             field,
             format!(
-                "{wanted} obstacles and food do not fit: the arena has {} free placement cells \
+                "{wanted} obstacles and food do not fit: the arena has {free} free placement cells \
                  ({} m each, a few kept free for the block and target)",
-                cells.saturating_sub(6),
                 crate::world::CELL
             ),
         ));
     }
 
-    let ir = IrSpec {
-        range: in_range("ir.range", raw.ir.range, 0.02, 1.0)?,
-        rays: in_range("ir.rays", f64::from(raw.ir.rays), 1.0, 15.0)? as u32,
-        fan_deg: in_range("ir.fan_deg", raw.ir.fan_deg, 0.0, 90.0)?,
-        noise: match raw.ir.noise {
-            IrNoise::Multiplicative { std } => IrNoise::Multiplicative {
-                std: in_range("ir.noise.std", std, 0.0, 1.0)?,
-            },
-            IrNoise::Off => IrNoise::Off,
-        },
-    };
-    let camera = CameraSpec {
-        width: in_range("camera.width", f64::from(raw.camera.width), 3.0, 512.0)? as u32,
-        height: in_range("camera.height", f64::from(raw.camera.height), 3.0, 512.0)? as u32,
-        hfov_deg: in_range("camera.hfov_deg", raw.camera.hfov_deg, 10.0, 150.0)?,
-        pan_deg: in_range("camera.pan_deg", raw.camera.pan_deg, -180.0, 180.0)?,
-        tilt_deg: in_range("camera.tilt_deg", raw.camera.tilt_deg, -80.0, 45.0)?,
-        mount_height: in_range("camera.mount_height", raw.camera.mount_height, 0.02, 1.0)?,
-    };
-    if raw.actions.is_empty() {
-        return Err(bad("actions", "must list at least one action".into()));
+    in_range("ir.range", task.ir.range, 0.02, 1.0)?;
+    in_range("ir.rays", f64::from(task.ir.rays), 1.0, 15.0)?;
+    in_range("ir.fan_deg", task.ir.fan_deg, 0.0, 90.0)?;
+    if let IrNoise::Multiplicative { std } = task.ir.noise {
+        in_range("ir.noise.std", std, 0.0, 1.0)?;
     }
-    for (i, action) in raw.actions.iter().enumerate() {
+    let camera = &task.camera;
+    in_range("camera.width", f64::from(camera.width), 3.0, 512.0)?;
+    in_range("camera.height", f64::from(camera.height), 3.0, 512.0)?;
+    in_range("camera.hfov_deg", camera.hfov_deg, 10.0, 150.0)?;
+    in_range("camera.pan_deg", camera.pan_deg, -180.0, 180.0)?;
+    in_range("camera.tilt_deg", camera.tilt_deg, -80.0, 45.0)?;
+    in_range("camera.mount_height", camera.mount_height, 0.02, 1.0)?;
+    if task.actions.is_empty() || task.actions.len() > MAX_ACTIONS {
+        return Err(bad(
+            "actions",
+            format!(
+                "must list 1..={MAX_ACTIONS} actions (got {})",
+                task.actions.len()
+            ),
+        ));
+    }
+    for (i, action) in task.actions.iter().enumerate() {
         let field = format!("actions[{i}]");
         in_range(&format!("{field}.left"), action.left, -100.0, 100.0)?;
         in_range(&format!("{field}.right"), action.right, -100.0, 100.0)?;
         if action.name.trim().is_empty() {
             return Err(bad(&format!("{field}.name"), "must not be empty".into()));
         }
-        if raw.actions[..i].iter().any(|a| a.name == action.name) {
+        if task.actions[..i].iter().any(|a| a.name == action.name) {
             return Err(bad(
                 &format!("{field}.name"),
                 format!("duplicate action name {:?}", action.name),
             ));
         }
     }
-    if raw.observation.is_empty() {
-        return Err(bad("observation", "must list at least one part".into()));
+    if task.observation.is_empty() || task.observation.len() > MAX_OBSERVATION_PARTS {
+        return Err(bad(
+            "observation",
+            format!(
+                "must list 1..={MAX_OBSERVATION_PARTS} parts (got {})",
+                task.observation.len()
+            ),
+        ));
     }
-    for (i, part) in raw.observation.iter().enumerate() {
+    for (i, part) in task.observation.iter().enumerate() {
         let norm = match part {
             ObservationPart::Ir(n)
             | ObservationPart::Wheels(n)
@@ -673,7 +742,7 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
                         format!("part {i}: Pixels frames must be in 1..=8 (got {frames})"),
                     ));
                 }
-                if raw.observation.len() != 1 {
+                if task.observation.len() != 1 {
                     return Err(bad(
                         "observation",
                         "Pixels must be the observation's only part".into(),
@@ -694,24 +763,83 @@ fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task, SimError>
             ));
         }
     }
-    Ok(Task {
-        name: raw.name,
-        origin: origin.to_owned(),
-        kind: raw.kind,
-        arena_size,
-        wall_height,
-        physics,
-        time_limit: raw.time_limit,
-        layout: raw.layout,
-        start_heading: raw.start_heading,
-        obstacles,
-        food,
-        block,
-        target,
-        pusher: raw.pusher,
-        ir,
-        camera,
-        actions: raw.actions,
-        observation: raw.observation,
-    })
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn collect() -> Task {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/tasks/collect.ron");
+        Task::from_path(path).unwrap()
+    }
+
+    fn refused(task: &Task) -> SimError {
+        match crate::Env::new(task) {
+            Ok(_) => panic!("Env::new accepted an invalid task"),
+            Err(e) => e,
+        }
+    }
+
+    #[test]
+    fn a_task_changed_in_code_is_checked_by_env_new() {
+        let mut task = collect();
+        task.observation = vec![ObservationPart::Pixels { frames: 0 }];
+        let error = refused(&task);
+        assert_eq!(
+            error.to_string(),
+            format!(
+                "{}: field `observation`: part 0: Pixels frames must be in 1..=8 (got 0)",
+                task.origin
+            )
+        );
+        assert!(matches!(
+            error.kind(),
+            ErrorKind::Invalid {
+                line: 0,
+                column: 0,
+                ..
+            }
+        ));
+
+        let mut task = collect();
+        task.physics.substeps = 7; // 0.3 s is 6 steps of 0.05 s
+        let error = refused(&task).to_string();
+        assert!(error.ends_with("field `physics.action_duration`: must be a whole number of physics steps of 0.05 s (got 0.3)"), "{error}");
+
+        let mut task = collect();
+        task.food.as_mut().unwrap().count = u32::MAX;
+        task.obstacles = Some(ObstacleSpec {
+            count: u32::MAX,
+            min_size: 0.1,
+            max_size: 0.15,
+            height: 0.1,
+            clear_radius: 0.35,
+        });
+        let error = refused(&task).to_string();
+        assert!(error.contains("field `food.count`: must be at most 1000 (got 4294967295)"), "{error}");
+        task.food.as_mut().unwrap().count = 3;
+        let error = refused(&task).to_string();
+        assert!(error.contains("field `food.count`: 4294967298 obstacles and food do not fit"), "{error}");
+        assert!(crate::Env::new(&collect()).is_ok());
+    }
+
+    #[test]
+    fn sizes_and_counts_have_upper_bounds() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/tasks/collect.ron"
+        ))
+        .unwrap();
+        let cases = [
+            ("time_limit: 300,", "time_limit: 1000001,", "field `time_limit`: must be in 1..=1000000 (got 1000001)"),
+            ("count: 7,", "count: 1001,", "field `food.count`: must be at most 1000 (got 1001)"),
+        ];
+        for (from, to, message) in cases {
+            assert!(text.contains(from));
+            let error = Task::from_ron_str(&text.replacen(from, to, 1), "t.ron").unwrap_err().to_string();
+            assert!(error.starts_with("t.ron:") && error.ends_with(message), "{error}");
+        }
+    }
 }

@@ -170,10 +170,14 @@ pub(crate) fn draw_layout(task: &Task, layout_rng: &mut ChaCha8Rng, episode_rng:
     };
     let mut obstacles = Vec::new();
     if let Some(o) = task.obstacles {
+        // Bounded by the free cells as well as the count: once the cells run out nothing more is placed.
         for _ in 0..o.count {
             let sx = uniform(layout_rng, o.min_size, o.max_size);
             let sy = uniform(layout_rng, o.min_size, o.max_size);
-            obstacles.extend(place(sx, sy, o.height, layout_rng));
+            let Some(solid) = place(sx, sy, o.height, layout_rng) else {
+                break;
+            };
+            obstacles.push(solid);
         }
     }
     let mut food = Vec::new();
@@ -189,7 +193,10 @@ pub(crate) fn draw_layout(task: &Task, layout_rng: &mut ChaCha8Rng, episode_rng:
             })),
             None => {
                 for _ in 0..f.count {
-                    food.extend(place(f.size, f.size, f.height, layout_rng));
+                    let Some(solid) = place(f.size, f.size, f.height, layout_rng) else {
+                        break;
+                    };
+                    food.push(solid);
                 }
             }
         }
