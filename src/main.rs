@@ -5,12 +5,15 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use robobo_lab::grid::{self, GridOptions, Shard};
+use robobo_lab::grid::{self, GridOptions, Shard, ShardSpec};
 use robobo_lab::scenarios::Scenarios;
+
+/// `robobo-lab --version`: the crate version and the git commit, as a grid slice's manifest records them.
+static VERSION: std::sync::LazyLock<String> = std::sync::LazyLock::new(grid::code_version);
 
 /// Reward-shaping research on a simulated Robobo.
 #[derive(Debug, Parser)]
-#[command(name = "robobo-lab", version, about)]
+#[command(name = "robobo-lab", version = VERSION.as_str(), about)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -32,14 +35,24 @@ enum Command {
         episodes: u32,
     },
     /// Join the results of grid slices (`--shard K/N` runs) into one directory and write its report.
+    ///
+    /// Refuses slices of different presets, input files or code versions (each slice's `slice.json`), and
+    /// names the runs no slice holds. Resumable: merging again after an interrupted merge completes it.
     Merge {
         /// Where the merged grid is written.
         #[arg(long)]
         out: PathBuf,
+        /// Merge and report what the slices hold even when some runs of the grid are missing (they are
+        /// listed on standard error).
+        #[arg(long)]
+        allow_missing: bool,
         /// The slices' output directories.
         #[arg(required = true)]
         slices: Vec<PathBuf>,
     },
+    /// Write (and with `--submit` submit) SLURM jobs for a grid: a job array running its slices into
+    /// `DIR/slices/`, and a merge job, after all of them, joining them into `DIR` with the report.
+    Slurm(SlurmArgs),
     /// Validate a reward machine file: a one-line summary (and any warnings), or the error with its
     /// file:line:column and a non-zero exit.
     Check {
@@ -108,12 +121,49 @@ struct GridArgs {
     /// Delete the results already in the output directory and start over.
     #[arg(long)]
     overwrite: bool,
-    /// Run slice K of N of the grid (for a cluster's job array); join the slices with `merge`.
-    #[arg(long, default_value = "1/1")]
-    shard: Shard,
-    /// Runs at once, one thread each; default: the number of cores.
+    /// Run slice K of N of the grid (for a cluster's job array), or `slurm`: the slice of this SLURM
+    /// array task (from SLURM_ARRAY_TASK_ID, _MIN and _COUNT; the default inside an array task). Join the
+    /// slices with `merge`.
+    #[arg(long)]
+    shard: Option<ShardSpec>,
+    /// Runs at once, one thread each; default: SLURM_CPUS_PER_TASK inside a SLURM job, else the number of
+    /// cores.
     #[arg(long)]
     jobs: Option<usize>,
+    /// Where task, reward, agent and grid names are looked up.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+}
+
+#[derive(Debug, clap::Args)]
+struct SlurmArgs {
+    /// The grid preset: a name under `scenarios/grids/` (quick, paper, smoke) or a path to a .ron file.
+    preset: String,
+    /// The grid's directory on the file system the compute nodes share: slices go to `DIR/slices/`, the
+    /// scripts and logs to `DIR/slurm/`, the merged grid and its report to `DIR`.
+    #[arg(long)]
+    out: PathBuf,
+    /// How many slices (array tasks); default: enough for one run per CPU of each slice.
+    #[arg(long)]
+    tasks: Option<usize>,
+    /// At most this many array tasks at once (`--array=...%M`).
+    #[arg(long)]
+    throttle: Option<usize>,
+    /// The partition to run in; default: the site's.
+    #[arg(long)]
+    partition: Option<String>,
+    /// Each job's time limit, in SLURM's format (e.g. `2:00:00`); default: the partition's.
+    #[arg(long)]
+    time: Option<String>,
+    /// CPUs per slice: runs side by side in each slice, one thread each.
+    #[arg(long, default_value_t = 1)]
+    cpus: usize,
+    /// The site's MaxArraySize, when `scontrol show config` cannot tell (it wins over scontrol if given).
+    #[arg(long)]
+    max_array_size: Option<usize>,
+    /// Submit the jobs with `sbatch` (else only write the scripts and print how to submit them).
+    #[arg(long)]
+    submit: bool,
     /// Where task, reward, agent and grid names are looked up.
     #[arg(long, default_value = "scenarios")]
     scenarios: PathBuf,
@@ -179,11 +229,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let report = grid::evaluate_run_dir(&run, episodes)?;
             println!("{report}");
         }
-        Command::Merge { out, slices } => {
-            let results = grid::merge(&slices, &out)?;
-            println!("merged {} runs into {}", results.len(), out.display());
+        Command::Merge {
+            out,
+            allow_missing,
+            slices,
+        } => {
+            let outcome = grid::merge(&slices, &out, allow_missing)?;
+            if !outcome.missing.is_empty() {
+                eprintln!(
+                    "warning: {} runs of the grid are missing:\n  {}",
+                    outcome.missing.len(),
+                    outcome.missing.join("\n  ")
+                );
+            }
+            println!(
+                "merged {} runs into {} ({} copied now, {} already there)",
+                outcome.results.len(),
+                out.display(),
+                outcome.copied,
+                outcome.kept
+            );
             println!("report: {}", out.join("report.html").display());
         }
+        Command::Slurm(args) => slurm(args)?,
         Command::Check { file } => {
             let report = robobo_lab::machine_cli::check(&file)?;
             for warning in &report.warnings {
@@ -241,8 +309,98 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `--jobs`, else SLURM_CPUS_PER_TASK (inside a SLURM job the node's cores are not all this job's), else
+/// the number of cores.
 fn jobs(requested: Option<usize>) -> usize {
-    requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    let slurm = || std::env::var("SLURM_CPUS_PER_TASK").ok()?.trim().parse().ok();
+    requested
+        .or_else(slurm)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+fn absolute(path: &std::path::Path) -> anyhow::Result<PathBuf> {
+    std::path::absolute(path).with_context(|| format!("{}: cannot make the path absolute", path.display()))
+}
+
+fn slurm(args: SlurmArgs) -> anyhow::Result<()> {
+    let scenarios = Scenarios::new(&args.scenarios);
+    let path = scenarios.resolve(robobo_lab::scenarios::Kind::Grid, &args.preset)?;
+    let preset = grid::Preset::load(&path)?;
+    let name = preset.name.clone();
+    // Every file loads and every machine binds before anything is submitted.
+    let validated = grid::validate(preset, &scenarios)?;
+    let runs = grid::runs_of(&validated.preset).len();
+    let (max_array_size, source) = match args.max_array_size {
+        Some(n) => (n, "--max-array-size".to_string()),
+        None => match grid::slurm::max_array_size_from_scontrol() {
+            Some(n) => (n, "scontrol show config".to_string()),
+            None => (
+                grid::slurm::SLURM_DEFAULT_MAX_ARRAY_SIZE,
+                "SLURM's default; scontrol did not answer, give --max-array-size".to_string(),
+            ),
+        },
+    };
+    let cpus = args.cpus;
+    let options = grid::slurm::SlurmOptions {
+        preset_name: name,
+        preset: absolute(&path)?,
+        scenarios: absolute(&args.scenarios)?,
+        out: absolute(&args.out)?,
+        binary: std::env::current_exe().context("cannot find this robobo-lab binary's path")?,
+        runs,
+        tasks: args.tasks.unwrap_or(runs.div_ceil(cpus.max(1))),
+        throttle: args.throttle,
+        partition: args.partition,
+        time: args.time,
+        cpus,
+        max_array_size,
+        max_array_size_source: source,
+    };
+    let scripts = grid::slurm::write_scripts(&options)?;
+    println!(
+        "grid {}: {} runs in {} slices, {} job array(s) (MaxArraySize {}, from {})",
+        options.preset_name,
+        runs,
+        options.tasks,
+        scripts.arrays.len(),
+        options.max_array_size,
+        options.max_array_size_source
+    );
+    for (script, part) in &scripts.arrays {
+        println!(
+            "slices {}-{}: {}",
+            part.offset + 1,
+            part.offset + part.len,
+            script.display()
+        );
+    }
+    println!("merge: {}", scripts.merge.display());
+    if args.submit {
+        let submitted = grid::slurm::submit(&scripts)?;
+        for (id, (_, part)) in submitted.arrays.iter().zip(&scripts.arrays) {
+            println!(
+                "array job {id}: slices {}-{}",
+                part.offset + 1,
+                part.offset + part.len
+            );
+        }
+        println!(
+            "merge job {}: after {}",
+            submitted.merge,
+            submitted.arrays.join(", ")
+        );
+        println!(
+            "report (when the merge job is done): {}",
+            options.out.join("report.html").display()
+        );
+    } else {
+        println!("submit by hand: sbatch --parsable on each slices script, then");
+        println!(
+            "  sbatch --dependency=afterok:<id>[:<id>...] {}",
+            scripts.merge.display()
+        );
+    }
+    Ok(())
 }
 
 fn run_grid(args: GridArgs) -> anyhow::Result<()> {
@@ -252,9 +410,10 @@ fn run_grid(args: GridArgs) -> anyhow::Result<()> {
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(&preset.name));
+    let shard = ShardSpec::resolve(args.shard, |name| std::env::var(name).ok())?;
     let options = GridOptions {
         out,
-        shard: args.shard,
+        shard,
         resume: args.resume,
         overwrite: args.overwrite,
         jobs: jobs(args.jobs),

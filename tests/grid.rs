@@ -9,14 +9,14 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn lab() -> Command {
+pub(crate) fn lab() -> Command {
     let mut command = Command::new(env!("CARGO_BIN_EXE_robobo-lab"));
     command.current_dir(repo());
     command
 }
 
 /// Runs `command`, failing the test with its standard error unless it succeeds.
-fn succeed(command: &mut Command) -> std::process::Output {
+pub(crate) fn succeed(command: &mut Command) -> std::process::Output {
     let output = command.output().unwrap();
     assert!(
         output.status.success(),
@@ -36,7 +36,7 @@ fn gif_frames(path: &Path) -> Vec<image::Frame> {
 }
 
 /// Writes a preset into `dir` and returns its path.
-fn preset(dir: &Path, name: &str, text: &str) -> PathBuf {
+pub(crate) fn preset(dir: &Path, name: &str, text: &str) -> PathBuf {
     let path = dir.join(format!("{name}.ron"));
     std::fs::write(&path, text).unwrap();
     path

@@ -1,6 +1,8 @@
 //! `robobo-lab grid`: tasks x reward functions x seeds, run in parallel, one learner thread per run.
 //!
 //! Layout of a grid's output directory (`runs/<preset>/` by default):
+//! - `slice.json`: the manifest ([`SliceManifest`]): the preset's name and content hashes, the code version,
+//!   which slice (`--shard K/N`) and which runs; `merge` joins only slices whose manifests agree;
 //! - `runs/<task>__<reward>__s<seed>/`: `config.ron` (the run's exact configuration, with the text of its
 //!   task, machine and agent files), `episodes.csv`, `checkpoint/`, and `result.json`, written last: a run
 //!   with a `result.json` is finished, and `--resume` skips it;
@@ -17,18 +19,23 @@ mod preset;
 mod record;
 mod results;
 mod run;
+mod slice;
+pub mod slurm;
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
-pub use plan::{RunKey, Shard, runs_of, task_label};
+pub use plan::{RunKey, Shard, ShardSpec, SlurmArrayError, runs_of, task_label};
 pub use preset::{Preset, PresetFile, RewardVariant};
 pub use record::{EpisodeRow, RunResult};
-pub use results::{EvalReport, collect_results, describe, evaluate_run_dir, merge, write_report};
+pub use results::{
+    EvalReport, MergeOutcome, collect_results, describe, evaluate_run_dir, merge, write_report,
+};
 pub use run::{
     EVAL_SEED_BASE, RunConfig, RunSetup, TrainedRun, Validated, episode_seed, load_trained, validate,
 };
+pub use slice::{CRATE_VERSION, GIT_COMMIT, SLICE_FILE, SliceManifest, code_version};
 
 use crate::error::{Error, Result};
 
@@ -90,7 +97,8 @@ pub fn read_result(dir: &Path) -> Result<Option<RunResult>> {
 ///
 /// Refuses to start over an output directory with results unless `resume` (keep them) or `overwrite`
 /// (delete them) is set. A run whose `config.ron` differs from what the grid would run now is an error
-/// under `resume`: its results belong to another configuration.
+/// under `resume`: its results belong to another configuration. So is a `slice.json` of another grid, code
+/// version or `--shard`; otherwise the slice's manifest is written before the first run.
 pub fn run_grid(
     grid: &Validated,
     options: &GridOptions,
@@ -109,6 +117,28 @@ pub fn run_grid(
         }
     }
     std::fs::create_dir_all(&runs_root).map_err(|e| Error::io(&runs_root, e))?;
+    let manifest = SliceManifest::new(grid, options.shard);
+    match SliceManifest::read(&options.out)? {
+        Some(found) if options.resume => {
+            if let Some(difference) = found.difference(&manifest) {
+                return Err(Error::Invalid(format!(
+                    "{} belongs to another grid or code version ({difference}): run with --overwrite, or \
+                     into another --out",
+                    options.out.join(SLICE_FILE).display()
+                )));
+            }
+            if found.shard != manifest.shard {
+                return Err(Error::Invalid(format!(
+                    "{} holds slice {} of this grid, not {}: resume it with --shard {}",
+                    options.out.display(),
+                    found.shard,
+                    manifest.shard,
+                    found.shard
+                )));
+            }
+        }
+        _ => manifest.write(&options.out)?,
+    }
 
     let setups: Vec<RunSetup> = options
         .shard

@@ -116,6 +116,18 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
 }
 
 impl Validated {
+    /// Every input file's kind (`task`, `reward`, `agent`), name as the preset gives it, and text, in a
+    /// fixed order: what a slice's manifest hashes.
+    pub fn input_texts(&self) -> Vec<(&'static str, &str, &str)> {
+        let tasks = self
+            .tasks
+            .iter()
+            .map(|(n, l)| ("task", n.as_str(), l.text.as_str()));
+        let machines = (self.machines.iter()).map(|(n, l)| ("reward", n.as_str(), l.text.as_str()));
+        let agent = ("agent", self.preset.file.agent.as_str(), self.agent.text.as_str());
+        tasks.chain(machines).chain(std::iter::once(agent)).collect()
+    }
+
     /// Everything run `key` needs.
     ///
     /// # Panics

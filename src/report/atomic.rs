@@ -29,8 +29,65 @@ static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// # Errors
 /// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ReportError> {
+    replace_atomic(path, |file, temp| {
+        file.write_all(contents)
+            .map_err(|e| ReportError::io(temp, "write the temporary file", e))
+    })
+}
+
+/// Copies the file `from` to `to` atomically, as [`write_atomic`] writes: the bytes are streamed into a
+/// temporary file beside `to`, synced, and renamed over `to`, so that `to` is either absent (or its old
+/// self) or a whole copy, never a torn one, even when the copying process is killed.
+///
+/// # Errors
+/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
+pub fn copy_atomic(from: &Path, to: &Path) -> Result<(), ReportError> {
+    let mut source = File::open(from).map_err(|e| ReportError::io(from, "open the file to copy", e))?;
+    replace_atomic(to, |file, temp| {
+        std::io::copy(&mut source, file)
+            .map(|_| ())
+            .map_err(|e| ReportError::io(temp, "copy into the temporary file", e))
+    })
+}
+
+/// Removes the temporary files that an atomic write killed before its rename left in `dir` (hidden
+/// files named `.<name>.tmp-<pid>-<n>`, see [`write_atomic`]); a missing `dir` has none. Only for a
+/// directory no other process is writing into at the same time. Returns how many were removed.
+///
+/// # Errors
+/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) when `dir` cannot be listed or a file removed.
+pub fn remove_temporaries(dir: &Path) -> Result<usize, ReportError> {
+    let entries = match fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(ReportError::io(dir, "list the directory", e)),
+    };
+    let mut removed = 0;
+    for entry in entries {
+        let entry = entry.map_err(|e| ReportError::io(dir, "list the directory", e))?;
+        if is_temporary(&entry.file_name()) && entry.path().is_file() {
+            fs::remove_file(entry.path())
+                .map_err(|e| ReportError::io(entry.path(), "remove a leftover temporary file", e))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// Whether `name` is that of an atomic write's temporary file (`.<name>.tmp-<pid>-<n>`).
+pub(crate) fn is_temporary(name: &std::ffi::OsStr) -> bool {
+    name.to_str()
+        .is_some_and(|n| n.starts_with('.') && n.contains(".tmp-"))
+}
+
+/// The one mechanism under [`write_atomic`] and [`copy_atomic`]: `fill` writes the new contents into a
+/// fresh temporary file, which is then synced and renamed over `path`. A failure removes the temporary.
+fn replace_atomic(
+    path: &Path,
+    fill: impl FnOnce(&mut File, &Path) -> Result<(), ReportError>,
+) -> Result<(), ReportError> {
     let temp = temp_path(path)?;
-    let result = write_and_rename(&temp, path, contents);
+    let result = write_and_rename(&temp, path, fill);
     if result.is_err() {
         // Best effort: the temporary file may not exist, and the original error is the one to report.
         let _ = fs::remove_file(&temp);
@@ -54,14 +111,17 @@ fn temp_path(path: &Path) -> Result<PathBuf, ReportError> {
     Ok(path.with_file_name(temp_name))
 }
 
-fn write_and_rename(temp: &Path, path: &Path, contents: &[u8]) -> Result<(), ReportError> {
+fn write_and_rename(
+    temp: &Path,
+    path: &Path,
+    fill: impl FnOnce(&mut File, &Path) -> Result<(), ReportError>,
+) -> Result<(), ReportError> {
     let mut file = OpenOptions::new()
         .write(true)
         .create_new(true)
         .open(temp)
         .map_err(|e| ReportError::io(temp, "create the temporary file", e))?;
-    file.write_all(contents)
-        .map_err(|e| ReportError::io(temp, "write the temporary file", e))?;
+    fill(&mut file, temp)?;
     file.sync_all()
         .map_err(|e| ReportError::io(temp, "sync the temporary file to disk", e))?;
     drop(file);
@@ -157,6 +217,35 @@ mod tests {
         ));
         assert_eq!(entries(&dir), vec!["target".to_string()]);
         assert_eq!(fs::read(target.join("keep")).unwrap(), b"k");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_copy_is_whole_and_leftover_temporaries_are_removed() {
+        let dir = scratch("copy");
+        let (from, to) = (dir.join("weights.bin"), dir.join("copy.bin"));
+        let bytes: Vec<u8> = (0..200_000u32).map(|i| (i % 251) as u8).collect();
+        fs::write(&from, &bytes).unwrap();
+        fs::write(&to, b"an older, shorter copy").unwrap();
+        copy_atomic(&from, &to).unwrap();
+        assert_eq!(fs::read(&to).unwrap(), bytes);
+        // What a write killed before its rename leaves behind, beside a hidden file that is not one.
+        fs::write(dir.join(".copy.bin.tmp-999999-3"), b"torn").unwrap();
+        fs::write(dir.join(".keep"), b"k").unwrap();
+        assert_eq!(remove_temporaries(&dir).unwrap(), 1);
+        assert_eq!(entries(&dir), [".keep", "copy.bin", "weights.bin"]);
+        assert_eq!(remove_temporaries(&dir.join("absent")).unwrap(), 0);
+        let err = copy_atomic(&dir.join("absent.bin"), &to).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("absent.bin: open the file to copy failed"),
+            "{err}"
+        );
+        assert_eq!(
+            fs::read(&to).unwrap(),
+            bytes,
+            "a failed copy leaves the target alone"
+        );
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -46,7 +46,8 @@ mod summary;
 
 use std::path::{Path, PathBuf};
 
-pub use self::atomic::write_atomic;
+pub(crate) use self::atomic::is_temporary;
+pub use self::atomic::{copy_atomic, remove_temporaries, write_atomic};
 pub use self::error::{ReportError, ReportErrorKind};
 pub(crate) use self::font::FAMILY as FONT_FAMILY;
 pub use self::html::{gif_path, write_html};
