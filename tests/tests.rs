@@ -2,6 +2,7 @@
 
 mod fuzz;
 mod grid;
+mod merge;
 mod report;
 mod scenarios;
 mod seed000;

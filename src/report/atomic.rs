@@ -39,6 +39,64 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ReportError> {
         .map_err(|e| ReportError::io(path, "sync and rename the temporary file into place", e))
 }
 
+/// Copies the file `from` to `to` atomically, as [`write_atomic`] writes: the bytes are streamed into a
+/// temporary file beside `to`, synced, and renamed over `to`, so that `to` is either absent (or its old
+/// self) or a whole copy, never a torn one, even when the copying process is killed.
+///
+/// # Errors
+/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
+pub fn copy_atomic(from: &Path, to: &Path) -> Result<(), ReportError> {
+    let mut source = fs::File::open(from).map_err(|e| ReportError::io(from, "open the file to copy", e))?;
+    let mut file =
+        AtomicWriteFile::open(to).map_err(|e| ReportError::io(to, "create the temporary file", e))?;
+    std::io::copy(&mut source, &mut file)
+        .map_err(|e| ReportError::io(to, "copy into the temporary file", e))?;
+    file.commit()
+        .map_err(|e| ReportError::io(to, "sync and rename the temporary file into place", e))
+}
+
+/// Removes the temporary files that an atomic write killed before its rename left in `dir` (hidden
+/// files named `.<name>.<6 letters or digits>`, as `atomic-write-file` names them); a missing `dir` has
+/// none. Only for a directory no other process is writing into at the same time. Returns how many were
+/// removed.
+///
+/// # Errors
+/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) when `dir` cannot be listed or a file removed.
+pub fn remove_temporaries(dir: &Path) -> Result<usize, ReportError> {
+    let entries = match fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(ReportError::io(dir, "list the directory", e)),
+    };
+    let mut removed = 0;
+    for entry in entries {
+        let entry = entry.map_err(|e| ReportError::io(dir, "list the directory", e))?;
+        if is_temporary(&entry.file_name()) && entry.path().is_file() {
+            fs::remove_file(entry.path())
+                .map_err(|e| ReportError::io(entry.path(), "remove a leftover temporary file", e))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// Whether `name` is that of an atomic write's temporary file: `.<name>.<suffix>`, the suffix 6 ASCII
+/// letters or digits (`atomic-write-file`'s naming).
+pub(crate) fn is_temporary(name: &std::ffi::OsStr) -> bool {
+    let Some(name) = name.to_str() else {
+        return false;
+    };
+    let Some(rest) = name.strip_prefix('.') else {
+        return false;
+    };
+    match rest.rsplit_once('.') {
+        Some((base, suffix)) => {
+            !base.is_empty() && suffix.len() == 6 && suffix.bytes().all(|b| b.is_ascii_alphanumeric())
+        }
+        None => false,
+    }
+}
+
 /// Creates `dir` and its parents if missing.
 pub(crate) fn create_dir(dir: &Path) -> Result<(), ReportError> {
     fs::create_dir_all(dir).map_err(|e| ReportError::io(dir, "create the directory", e))
@@ -112,6 +170,36 @@ mod tests {
         ));
         assert_eq!(entries(&dir), vec!["target".to_string()]);
         assert_eq!(fs::read(target.join("keep")).unwrap(), b"k");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_copy_is_whole_and_leftover_temporaries_are_removed() {
+        let dir = scratch("copy");
+        let (from, to) = (dir.join("weights.bin"), dir.join("copy.bin"));
+        let bytes: Vec<u8> = (0..200_000u32).map(|i| (i % 251) as u8).collect();
+        fs::write(&from, &bytes).unwrap();
+        fs::write(&to, b"an older, shorter copy").unwrap();
+        copy_atomic(&from, &to).unwrap();
+        assert_eq!(fs::read(&to).unwrap(), bytes);
+        // What a write killed before its rename leaves behind, beside hidden files that are not one.
+        fs::write(dir.join(".copy.bin.Ab3dE9"), b"torn").unwrap();
+        fs::write(dir.join(".keep"), b"k").unwrap();
+        fs::write(dir.join(".keep.toolongname"), b"k").unwrap();
+        assert_eq!(remove_temporaries(&dir).unwrap(), 1);
+        assert_eq!(entries(&dir), [".keep", ".keep.toolongname", "copy.bin", "weights.bin"]);
+        assert_eq!(remove_temporaries(&dir.join("absent")).unwrap(), 0);
+        let err = copy_atomic(&dir.join("absent.bin"), &to).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("absent.bin: open the file to copy failed"),
+            "{err}"
+        );
+        assert_eq!(
+            fs::read(&to).unwrap(),
+            bytes,
+            "a failed copy leaves the target alone"
+        );
         fs::remove_dir_all(&dir).unwrap();
     }
 
