@@ -81,3 +81,17 @@ impl Error {
         }
     }
 }
+
+/// Reads a scenario file (task, machine, agent, preset) as UTF-8 text: an unreadable file is an
+/// [`Error::Io`], one that is not UTF-8 an [`Error::File`] at its first invalid byte.
+pub fn read_text(path: &std::path::Path) -> Result<String> {
+    ron_locate::read_to_string(path).map_err(|e| match e {
+        ron_locate::ReadError::Io(cause) => Error::io(path, cause),
+        ron_locate::ReadError::NotUtf8(at) => Error::File {
+            path: path.to_path_buf(),
+            line: at.line,
+            column: at.column,
+            message: e.to_string(),
+        },
+    })
+}

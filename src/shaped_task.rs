@@ -88,24 +88,37 @@ impl ShapedTask {
         Ok(shaped)
     }
 
-    /// Checks that `config`'s network fits this task's observation: convolutions (and the LSTM) need an observation of
-    /// stacked camera frames only (a task whose `observation` is just `Pixels`, without the phase
-    /// one-hot); returns that image shape, or `None` for a network on the flat observation.
+    /// Checks that `config`'s network fits this task's observation: convolutions (and the LSTM) need an
+    /// observation of stacked camera frames only (a task whose `observation` is just `Pixels`, without
+    /// the phase one-hot), and their kernels must fit the frames; returns that image shape, or `None`
+    /// for a network on the flat observation. The error is the agent's own
+    /// ([`agent::ErrorKind::InvalidConfig`], naming the field at fault): place it in the agent file with
+    /// [`agent::Error::at_value_in`].
     pub fn check_agent(
         &self,
         config: &agent::DqnConfig,
-    ) -> Result<Option<(usize, usize, usize)>, crate::Error> {
+    ) -> Result<Option<(usize, usize, usize)>, agent::Error> {
         if config.conv_layers.is_empty() && config.lstm.is_none() {
             return Ok(None);
         }
         match self.image {
-            Some(image) => Ok(Some(image)),
-            None => Err(crate::Error::Invalid(format!(
-                "{}: the agent's conv_layers and lstm need an observation of camera frames only \
-                 (`observation: [Pixels(frames: 4)]`, no phase observation); this one has {} values",
-                self.origin,
-                self.observation.len()
-            ))),
+            Some(image) => config.check_image(image).map(|()| Some(image)),
+            None => Err(agent::ErrorKind::InvalidConfig {
+                field: if config.conv_layers.is_empty() {
+                    "lstm"
+                } else {
+                    "conv_layers"
+                }
+                .to_string(),
+                message: format!(
+                    "convolutions and an LSTM need a task whose observation is camera frames only \
+                     (`observation: [Pixels(frames: 4)]`, no phase observation); task {} gives {} values",
+                    self.origin,
+                    self.observation.len()
+                ),
+                location: None,
+            }
+            .into()),
         }
     }
 
@@ -123,7 +136,7 @@ impl ShapedTask {
             cause: source,
         };
         let actions = agent::Environment::num_actions(self);
-        match self.check_agent(config)? {
+        match self.check_agent(config).map_err(wrap)? {
             Some(image) => Dqn::for_images(image, actions, config, seed).map_err(wrap),
             None => Dqn::new(self.observation.len(), actions, config, seed).map_err(wrap),
         }

@@ -236,17 +236,28 @@ fn a_tiny_grid_writes_every_output_file() {
 }
 
 /// Everything of a run's results that does not depend on the machine's speed: `result.json` without
-/// its wall time and `episodes.csv` without its wall-time column.
+/// its wall time and `episodes.csv` without its wall-time column, for every run under `out/runs/`.
+/// A run whose files cannot be read or lack those fields fails the test, naming the run: comparing
+/// results must never drop a run silently.
 fn results_without_wall_time(out: &Path) -> Vec<(String, String, String)> {
     run_ids(out)
         .into_iter()
-        .filter_map(|id| {
+        .map(|id| {
             let dir = out.join("runs").join(&id);
-            let mut result: serde_json::Value =
-                serde_json::from_slice(&std::fs::read(dir.join("result.json")).ok()?).ok()?;
-            result.as_object_mut()?.remove("wall_s");
-            let csv = std::fs::read_to_string(dir.join("episodes.csv")).ok()?;
-            let wall = csv.lines().next()?.split(',').position(|h| h == "wall_ms")?;
+            let read = |file: &str| {
+                std::fs::read_to_string(dir.join(file))
+                    .unwrap_or_else(|e| panic!("{id}: cannot read {file}: {e}"))
+            };
+            let mut result: serde_json::Value = serde_json::from_str(&read("result.json"))
+                .unwrap_or_else(|e| panic!("{id}: result.json is not JSON: {e}"));
+            let removed = result.as_object_mut().and_then(|r| r.remove("wall_s"));
+            assert!(removed.is_some(), "{id}: result.json has no wall_s: {result}");
+            let csv = read("episodes.csv");
+            let wall = csv
+                .lines()
+                .next()
+                .and_then(|header| header.split(',').position(|h| h == "wall_ms"))
+                .unwrap_or_else(|| panic!("{id}: episodes.csv has no wall_ms column"));
             let csv = csv
                 .lines()
                 .map(|line| {
@@ -259,7 +270,7 @@ fn results_without_wall_time(out: &Path) -> Vec<(String, String, String)> {
                 })
                 .collect::<Vec<_>>()
                 .join("\n");
-            Some((id, result.to_string(), csv))
+            (id, result.to_string(), csv)
         })
         .collect()
 }
@@ -374,6 +385,68 @@ fn a_killed_grid_resumes_without_redoing_finished_runs_and_ends_as_an_uninterrup
         a, b,
         "a resumed grid must give the uninterrupted grid's results, on any number of jobs"
     );
+}
+
+#[test]
+fn resume_refuses_a_run_written_by_another_configuration() {
+    let temp = tempfile::tempdir().unwrap();
+    let one = r#"(
+    tasks: ["avoid"],
+    rewards: [(machine: "ground_truth")],
+    seeds: 1,
+    agent: "quick",
+    episodes: {"avoid": 2},
+    eval_episodes: 1,
+    gifs: false,
+)"#;
+    let out = temp.path().join("out");
+    let grid = |preset: &Path| {
+        lab()
+            .args(["grid", "--resume", "--preset"])
+            .arg(preset)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let same = preset(temp.path(), "one", one);
+    let first = grid(&same);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let config = out.join("runs/avoid__ground_truth__s0/config.ron");
+    let written = std::fs::read_to_string(&config).unwrap();
+    assert!(written.contains("episodes: 2"), "{written}");
+    // The same configuration resumes: the finished run is kept.
+    let again = grid(&same);
+    assert!(again.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&again.stderr).matches("kept  ").count(),
+        1
+    );
+    let refused = |output: std::process::Output, why: &str| {
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{why}: {stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "{} was written by a different configuration",
+                config.display()
+            )),
+            "{why}: {stderr}"
+        );
+    };
+    // Another episode count is another configuration.
+    let longer = preset(
+        temp.path(),
+        "longer",
+        &one.replace(r#""avoid": 2"#, r#""avoid": 3"#),
+    );
+    refused(grid(&longer), "changed preset");
+    // An emptied config.ron is not this run's configuration either.
+    std::fs::write(&config, "").unwrap();
+    refused(grid(&same), "empty config.ron");
 }
 
 #[test]
@@ -494,10 +567,9 @@ fn shards_run_apart_and_merged_give_the_whole_grid() {
             .arg(&second),
     );
     assert!(String::from_utf8_lossy(&output.stdout).contains("merged 8 runs"));
-    assert_eq!(
-        results_without_wall_time(&merged),
-        results_without_wall_time(&whole)
-    );
+    let whole_results = results_without_wall_time(&whole);
+    assert_eq!(whole_results.len(), 8, "every run of the whole grid is compared");
+    assert_eq!(results_without_wall_time(&merged), whole_results);
     // The report of the merged grid is the report of the whole grid: same statistics, same winners.
     assert_eq!(
         std::fs::read_to_string(merged.join("summary.csv")).unwrap(),
@@ -563,7 +635,9 @@ fn a_pixel_cnn_trains_from_the_cli_reproducibly_and_its_checkpoint_evaluates() {
     // The same seed trains to the same numbers.
     let again = temp.path().join("px_again");
     train(&again);
-    assert_eq!(results_without_wall_time(&out), results_without_wall_time(&again));
+    let first_results = results_without_wall_time(&out);
+    assert_eq!(first_results.len(), 1, "the one run is compared");
+    assert_eq!(results_without_wall_time(&again), first_results);
     // Convolutions on a task whose observation is not only frames are refused before training.
     let wrong = lab()
         .args(["train", "--task", "touch_any", "--reward", "seed001/touch_any"])
@@ -576,7 +650,11 @@ fn a_pixel_cnn_trains_from_the_cli_reproducibly_and_its_checkpoint_evaluates() {
     let stderr = String::from_utf8_lossy(&wrong.stderr);
     assert_eq!(wrong.status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("touch_any.ron: the agent's conv_layers and lstm need"),
+        stderr.contains(&format!(
+            "{}:2:18: agent config field `conv_layers`: convolutions and an LSTM need a task whose \
+             observation is camera frames only",
+            agent.display()
+        )),
         "{stderr}"
     );
     assert!(!temp.path().join("never").exists());

@@ -1,6 +1,7 @@
 //! The root integration tests: one binary (faster links on two cores), one module per concern.
 
 mod grid;
+mod located;
 mod report;
 mod scenarios;
 mod seed000;

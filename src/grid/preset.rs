@@ -76,7 +76,7 @@ pub struct Preset {
 impl Preset {
     /// Reads and validates the preset at `path`.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::error::read_text(path)?;
         Self::parse(&text, path)
     }
 
@@ -88,12 +88,17 @@ impl Preset {
             column: e.span.start.col,
             message: e.code.to_string(),
         })?;
-        let invalid = |field: &str, message: String| Error::File {
-            path: path.to_path_buf(),
-            line: line_of_field(text, field),
-            column: 1,
-            message: format!("field `{field}`: {message}"),
+        // The error names `field` and is placed at the value of `at` (a path for `ron_locate::value`).
+        let invalid_at = |field: &str, at: &str, message: String| {
+            let position = ron_locate::value(text, at);
+            Error::File {
+                path: path.to_path_buf(),
+                line: position.line,
+                column: position.column,
+                message: format!("field `{field}`: {message}"),
+            }
         };
+        let invalid = |field: &str, message: String| invalid_at(field, field, message);
         if file.tasks.is_empty() {
             return Err(invalid("tasks", "lists no task".into()));
         }
@@ -114,23 +119,33 @@ impl Preset {
                         format!("gives no episode count for task {task:?}"),
                     ));
                 }
-                Some(0) => return Err(invalid("episodes", format!("task {task:?} has 0 episodes"))),
+                Some(0) => {
+                    return Err(invalid_at(
+                        "episodes",
+                        &format!("episodes.{task:?}"),
+                        format!("task {task:?} has 0 episodes"),
+                    ));
+                }
                 Some(_) => {}
             }
         }
         if let Some(extra) = file.episodes.keys().find(|k| !file.tasks.contains(k)) {
-            return Err(invalid(
+            return Err(invalid_at(
                 "episodes",
+                &format!("episodes.{extra:?}"),
                 format!(
                     "names task {extra:?}, which is not in `tasks` ({})",
                     file.tasks.join(", ")
                 ),
             ));
         }
-        let mut labels: Vec<String> = file.rewards.iter().map(RewardVariant::label).collect();
-        labels.sort();
-        if let Some(pair) = labels.windows(2).find(|w| w[0] == w[1]) {
-            return Err(invalid("rewards", format!("lists {:?} twice", pair[0])));
+        let labels: Vec<String> = file.rewards.iter().map(RewardVariant::label).collect();
+        if let Some(second) = (1..labels.len()).find(|&i| labels[..i].contains(&labels[i])) {
+            return Err(invalid_at(
+                "rewards",
+                &format!("rewards[{second}].machine"),
+                format!("lists {:?} twice", labels[second]),
+            ));
         }
         let name = crate::scenarios::stem(path);
         Ok(Self {
@@ -139,14 +154,6 @@ impl Preset {
             file,
         })
     }
-}
-
-/// The 1-based line where `field:` first appears, or 1: enough to point a person at the field.
-fn line_of_field(text: &str, field: &str) -> usize {
-    let key = format!("{field}:");
-    text.lines()
-        .position(|line| line.trim_start().starts_with(&key))
-        .map_or(1, |i| i + 1)
 }
 
 #[cfg(test)]
@@ -178,7 +185,7 @@ mod tests {
         let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
         assert_eq!(
             error,
-            r#"g.ron:6:1: field `episodes`: gives no episode count for task "collect""#
+            r#"g.ron:6:19: field `episodes`: gives no episode count for task "collect""#
         );
     }
 
@@ -197,6 +204,28 @@ mod tests {
             r#"(machine: "ground_truth")"#,
         );
         let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
-        assert_eq!(error, r#"g.ron:3:1: field `rewards`: lists "ground_truth" twice"#);
+        assert_eq!(
+            error,
+            r#"g.ron:3:56: field `rewards`: lists "ground_truth" twice"#
+        );
+    }
+
+    #[test]
+    fn value_errors_are_placed_at_the_value() {
+        let text = GOOD.replace(r#""collect": 20"#, r#""collect": 0"#);
+        let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
+        assert_eq!(
+            error,
+            r#"g.ron:6:44: field `episodes`: task "collect" has 0 episodes"#
+        );
+        let text = GOOD.replace("seeds: 2,", "seeds:\n  // none yet\n  0,");
+        let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
+        assert_eq!(error, "g.ron:6:3: field `seeds`: must be at least 1");
+        let text = GOOD.replace(r#""collect": 20"#, r#""collect": 20, "colect": 5"#);
+        let error = Preset::parse(&text, Path::new("g.ron")).unwrap_err().to_string();
+        assert_eq!(
+            error,
+            r#"g.ron:6:58: field `episodes`: names task "colect", which is not in `tasks` (avoid, collect)"#
+        );
     }
 }

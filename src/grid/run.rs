@@ -37,7 +37,7 @@ struct Loaded<T> {
 }
 
 fn load<T>(path: &Path, compile: impl FnOnce(&str, &str) -> Result<T>) -> Result<Loaded<T>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::error::read_text(path)?;
     let value = compile(&text, &path.display().to_string())?;
     Ok(Loaded {
         path: path.to_path_buf(),
@@ -109,10 +109,39 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
             &setup.machine,
             setup.agent.gamma,
             setup.key.reward.phase_observation,
-        )?
-        .check_agent(&setup.agent)?;
+        )
+        .map_err(|e| at_missing_signal(e, &grid.machines[&setup.key.reward.machine]))?
+        .check_agent(&setup.agent)
+        .map_err(|source| Error::Agent {
+            context: format!("agent {:?}", grid.preset.file.agent),
+            cause: source.at_value_in(&grid.agent.path.display().to_string(), &grid.agent.text),
+        })?;
     }
     Ok(grid)
+}
+
+/// A binding error for a signal the task does not provide, placed at the signal's declaration in the
+/// machine file (`signals: {"name": ...}`); other errors unchanged.
+fn at_missing_signal(error: Error, machine: &Loaded<Machine>) -> Error {
+    let (context, cause) = match error {
+        Error::Machine { context, cause } => (context, cause),
+        other => return other,
+    };
+    let signal = cause
+        .context()
+        .and_then(|c| c.strip_prefix("signal \"")?.strip_suffix('"'));
+    match signal {
+        Some(name) if cause.kind() == reward_fsm::ErrorKind::MissingSignal && cause.line().is_none() => {
+            let at = ron_locate::key(&machine.text, &format!("signals.{name:?}"));
+            Error::File {
+                path: machine.path.clone(),
+                line: at.line,
+                column: at.column,
+                message: format!("signal {name:?} ({context}): {}", cause.message()),
+            }
+        }
+        _ => Error::Machine { context, cause },
+    }
 }
 
 impl Validated {
@@ -182,8 +211,11 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
-    fn to_ron(&self) -> String {
-        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default()).unwrap_or_default()
+    /// The text of `config.ron`. An error rather than an empty text if serialising ever failed: an
+    /// empty config would equal an emptied `config.ron` in [`RunSetup::check_same_config`].
+    fn to_ron(&self) -> Result<String> {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .map_err(|e| Error::Invalid(format!("run {}: cannot write its config as RON: {e}", self.id)))
     }
 }
 
@@ -211,7 +243,7 @@ impl RunSetup {
     pub fn check_same_config(&self, dir: &Path) -> Result<()> {
         let path = dir.join("config.ron");
         let found = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        if found != self.config.to_ron() {
+        if found != self.config.to_ron()? {
             return Err(Error::Invalid(format!(
                 "{} was written by a different configuration (a task, machine, agent or preset file changed): \
                  run the grid with --overwrite, or into another --out",
@@ -245,7 +277,7 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
         std::fs::remove_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    write_atomic(&dir.join("config.ron"), setup.config.to_ron().as_bytes())?;
+    write_atomic(&dir.join("config.ron"), setup.config.to_ron()?.as_bytes())?;
 
     let mut env = ShapedTask::new(
         &setup.task,

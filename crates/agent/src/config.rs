@@ -184,26 +184,37 @@ impl DqnConfig {
                 message: e.code.to_string(),
             })
         })?;
-        config.validate().map_err(|e| match e.kind() {
-            ErrorKind::InvalidConfig { field, message } => Error::from(ErrorKind::InvalidConfig {
-                field,
-                message: format!("{message} (in {origin})"),
-            }),
-            _ => e,
-        })?;
+        config.validate().map_err(|e| e.at_value_in(origin, src))?;
         Ok(config)
     }
 
-    /// Reads and parses a RON config file.
+    /// Reads and parses a RON config file. A file that is not UTF-8 is an
+    /// [`ErrorKind::ConfigSyntax`] at its first invalid byte.
     pub fn from_path(path: impl AsRef<Path>) -> Result<Self, Error> {
         let path = path.as_ref();
-        let src = std::fs::read_to_string(path).map_err(|source| {
-            Error::from(ErrorKind::Io {
+        let origin = path.display().to_string();
+        let src = ron_locate::read_to_string(path).map_err(|e| match e {
+            ron_locate::ReadError::Io(source) => Error::from(ErrorKind::Io {
                 path: path.to_path_buf(),
                 source,
-            })
+            }),
+            ron_locate::ReadError::NotUtf8(at) => Error::from(ErrorKind::ConfigSyntax {
+                origin: origin.clone(),
+                line: at.line,
+                column: at.column,
+                message: e.to_string(),
+            }),
         })?;
-        Self::from_ron_str(&src, &path.display().to_string())
+        Self::from_ron_str(&src, &origin)
+    }
+
+    /// Checks that this config's network fits observations of stacked `(frames, height, width)` images
+    /// (what [`crate::Dqn::for_images`] builds): every convolution's kernel fits its input. The error
+    /// names the layer's field, e.g. `conv_layers[1].kernel` (place it in the file with
+    /// [`Error::at_value_in`]).
+    pub fn check_image(&self, image: (usize, usize, usize)) -> Result<(), Error> {
+        crate::network::Architecture::for_images(image, &self.conv_layers, self.lstm, &self.hidden_sizes, 1)
+            .map(|_| ())
     }
 
     /// The config as pretty RON (what a checkpoint stores).
@@ -231,15 +242,19 @@ impl DqnConfig {
                 ),
             ));
         }
-        if let Some(layer) = self
-            .conv_layers
-            .iter()
-            .find(|l| l.channels == 0 || l.kernel == 0 || l.stride == 0)
-        {
-            return Err(Error::invalid(
-                "conv_layers",
-                format!("channels, kernel and stride must be at least 1, got {layer:?}"),
-            ));
+        for (i, layer) in self.conv_layers.iter().enumerate() {
+            for (name, value) in [
+                ("channels", layer.channels),
+                ("kernel", layer.kernel),
+                ("stride", layer.stride),
+            ] {
+                if value == 0 {
+                    return Err(Error::invalid(
+                        format!("conv_layers[{i}].{name}"),
+                        "must be at least 1, got 0",
+                    ));
+                }
+            }
         }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
             return Err(Error::invalid(

@@ -24,10 +24,13 @@ pub enum ErrorKind {
     },
     /// A config parsed but a field holds a value the agent cannot use.
     InvalidConfig {
-        /// The field at fault, e.g. `epsilon.end`.
-        field: &'static str,
+        /// The field at fault, e.g. `epsilon.end` or `conv_layers[1].kernel`.
+        field: String,
         /// Why the value is rejected.
         message: String,
+        /// Where the value is in its file; `None` for a config built in code (see
+        /// [`Error::at_value_in`]).
+        location: Option<Location>,
     },
     /// An input had the wrong size (observation, batch, checkpoint tensor).
     Shape {
@@ -63,18 +66,73 @@ pub enum ErrorKind {
     Candle(candle_core::Error),
 }
 
+/// A place in a config file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Location {
+    /// The file (or the name it was given as).
+    pub origin: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column, in characters.
+    pub column: usize,
+}
+
 impl Error {
     /// What went wrong.
     pub fn kind(&self) -> &ErrorKind {
         &self.0
     }
 
-    pub(crate) fn invalid(field: &'static str, message: impl Into<String>) -> Self {
+    pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         ErrorKind::InvalidConfig {
-            field,
+            field: field.into(),
             message: message.into(),
+            location: None,
         }
         .into()
+    }
+
+    /// The same [`ErrorKind::InvalidConfig`] for another field (other errors unchanged).
+    pub(crate) fn in_field(self, field: String) -> Self {
+        match *self.0 {
+            ErrorKind::InvalidConfig {
+                message, location, ..
+            } => ErrorKind::InvalidConfig {
+                field,
+                message,
+                location,
+            }
+            .into(),
+            kind => Error(Box::new(kind)),
+        }
+    }
+
+    /// Places an [`ErrorKind::InvalidConfig`] without a location at its field's value in `src`, the
+    /// text of the config file `origin` (the file's first token when the field is not written, i.e. at
+    /// its default). Other errors are returned as they are. [`crate::DqnConfig::from_ron_str`] does this
+    /// for [`crate::DqnConfig::validate`]; call it for the errors of a later check of a config read from
+    /// a file, e.g. [`crate::DqnConfig::check_image`].
+    pub fn at_value_in(self, origin: &str, src: &str) -> Self {
+        match *self.0 {
+            ErrorKind::InvalidConfig {
+                field,
+                message,
+                location: None,
+            } => {
+                let at = ron_locate::value(src, &field);
+                ErrorKind::InvalidConfig {
+                    field,
+                    message,
+                    location: Some(Location {
+                        origin: origin.to_string(),
+                        line: at.line,
+                        column: at.column,
+                    }),
+                }
+                .into()
+            }
+            kind => Error(Box::new(kind)),
+        }
     }
 
     pub(crate) fn shape(what: impl Into<String>, expected: usize, found: usize) -> Self {
@@ -119,7 +177,14 @@ impl fmt::Display for Error {
                 column,
                 message,
             } => write!(f, "{origin}:{line}:{column}: agent config: {message}"),
-            ErrorKind::InvalidConfig { field, message } => {
+            ErrorKind::InvalidConfig {
+                field,
+                message,
+                location,
+            } => {
+                if let Some(at) = location {
+                    write!(f, "{}:{}:{}: ", at.origin, at.line, at.column)?;
+                }
                 write!(f, "agent config field `{field}`: {message}")
             }
             ErrorKind::Shape {

@@ -88,7 +88,7 @@ pub use config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
 pub use conv::ConvLayer;
 pub use dqn::{Dqn, EpisodeReport};
 pub use env::{EnvStep, Environment};
-pub use error::{Error, ErrorKind};
+pub use error::{Error, ErrorKind, Location};
 pub use reference::CandleReference;
 pub use replay::{Batch, ReplayBuffer, Transition};
 pub use tabular::{

@@ -52,8 +52,9 @@ impl Architecture {
         } else {
             image
         };
-        for &layer in conv_layers {
-            let g = ConvGeometry::new(shape, layer)?;
+        for (i, &layer) in conv_layers.iter().enumerate() {
+            let g = ConvGeometry::new(shape, layer)
+                .map_err(|e| e.in_field(format!("conv_layers[{i}].kernel")))?;
             shape = g.output_shape();
             convs.push(g);
         }

@@ -465,23 +465,63 @@ fn config_errors_name_file_line_column_and_field() {
     let text = err.to_string();
     assert!(text.starts_with("agents/x.ron:3:"), "{text}");
     assert!(text.contains("gama"), "{text}");
-    let err = DqnConfig::from_ron_str("(epsilon: (end: 1.5))", "agents/y.ron").unwrap_err();
+    // A value error is placed at the value itself, through comments and nesting.
+    let err = DqnConfig::from_ron_str(
+        "(\n  // end: 0.1\n  epsilon: (start: 1.0, end:  1.5),\n)",
+        "agents/y.ron",
+    )
+    .unwrap_err();
     assert!(matches!(
         err.kind(),
-        ErrorKind::InvalidConfig {
-            field: "epsilon.end",
-            ..
-        }
+        ErrorKind::InvalidConfig { field, location: Some(at), .. }
+            if field == "epsilon.end" && (at.line, at.column) == (3, 31)
     ));
-    assert!(err.to_string().contains("agents/y.ron"), "{err}");
+    assert_eq!(
+        err.to_string(),
+        "agents/y.ron:3:31: agent config field `epsilon.end`: must be in [0, 1], got 1.5"
+    );
     let err = DqnConfig::from_ron_str("(buffer_size: 10, batch_size: 64)", "z.ron").unwrap_err();
-    assert!(matches!(
-        err.kind(),
-        ErrorKind::InvalidConfig {
-            field: "buffer_size",
-            ..
-        }
-    ));
+    assert_eq!(
+        err.to_string(),
+        "z.ron:1:15: agent config field `buffer_size`: must hold at least one batch (64), got 10"
+    );
+    let err = DqnConfig::from_ron_str(
+        "(\n  conv_layers: [\n    (channels: 4, kernel: 8, stride: 4),\n    (channels: 8, kernel: 3, stride: 0),\n  ],\n)",
+        "c.ron",
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "c.ron:4:38: agent config field `conv_layers[1].stride`: must be at least 1, got 0"
+    );
+    // A config built in code has no place; one whose kernel does not fit the image is placed by the
+    // caller that has the file.
+    let cnn = "(conv_layers: [(channels: 4, kernel: 8, stride: 4), (channels: 8, kernel: 16, stride: 2)])";
+    let config = DqnConfig::from_ron_str(cnn, "cnn.ron").unwrap();
+    let err = config.check_image((4, 64, 64)).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "agent config field `conv_layers[1].kernel`: a 16x16 kernel does not fit a 4x15x15 input"
+    );
+    assert_eq!(
+        err.at_value_in("cnn.ron", cnn).to_string(),
+        "cnn.ron:1:75: agent config field `conv_layers[1].kernel`: a 16x16 kernel does not fit a 4x15x15 input"
+    );
+    assert!(config.check_image((4, 96, 96)).is_ok());
+    // A file that is not UTF-8 is refused at its first invalid byte.
+    let dir = std::env::temp_dir().join(format!("agent-latin1-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("latin1.ron");
+    std::fs::write(&path, b"(\n  // caf\xe9\n  gamma: 0.9,\n)").unwrap();
+    let err = DqnConfig::from_path(&path).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        format!(
+            "{}:2:9: agent config: not UTF-8 text (save the file as UTF-8)",
+            path.display()
+        )
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
     // A partial file takes the defaults for the rest.
     let config = DqnConfig::from_ron_str(
         "(double_dqn: true, target_update: Polyak(tau: 0.01, every_steps: 1))",

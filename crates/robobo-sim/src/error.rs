@@ -1,7 +1,7 @@
 //! The crate's one error type: opaque, with an inspectable [`ErrorKind`].
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// An error from loading a task or stepping an environment.
 ///
@@ -94,54 +94,36 @@ impl SimError {
         Self(Box::new(kind))
     }
 
-    /// An [`ErrorKind::Invalid`] located at the key `field`'s last segment in `source`.
+    /// An [`ErrorKind::Invalid`] located at the key `field`'s last segment in `source` (a dotted path,
+    /// see [`ron_locate::key`]; the deepest parent found, or the file's first token, when the key is
+    /// absent).
     pub(crate) fn invalid(origin: &str, source: &str, field: &str, message: impl Into<String>) -> Self {
-        let (line, column) = locate_key(source, field);
+        let at = ron_locate::key(source, field);
         Self::new(ErrorKind::Invalid {
             origin: origin.to_owned(),
-            line,
-            column,
+            line: at.line,
+            column: at.column,
             field: field.to_owned(),
             message: message.into(),
         })
     }
-}
 
-/// Line and column (1-based) of the first `key:` for the last segment of a dotted field path whose
-/// earlier segments appear before it; (1, 1) when it cannot be found.
-fn locate_key(source: &str, field: &str) -> (usize, usize) {
-    let mut from = 0;
-    for segment in field.split('.') {
-        let name = segment.split('[').next().unwrap_or(segment);
-        match find_key(&source[from..], name) {
-            Some(offset) => from += offset,
-            None => break,
-        }
+    /// Reads a task file as UTF-8 text: an unreadable file is an [`ErrorKind::Io`], one that is not
+    /// UTF-8 an [`ErrorKind::Parse`] at its first invalid byte.
+    pub(crate) fn read_source(path: &Path) -> Result<String, SimError> {
+        ron_locate::read_to_string(path).map_err(|e| match e {
+            ron_locate::ReadError::Io(source) => Self::new(ErrorKind::Io {
+                path: path.to_path_buf(),
+                source,
+            }),
+            ron_locate::ReadError::NotUtf8(at) => Self::new(ErrorKind::Parse {
+                origin: path.display().to_string(),
+                line: at.line,
+                column: at.column,
+                message: e.to_string(),
+            }),
+        })
     }
-    let before = &source[..from];
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
-}
-
-/// Byte offset of `name` used as a key (`name` followed by optional spaces and `:`), outside comments.
-fn find_key(source: &str, name: &str) -> Option<usize> {
-    let mut search = 0;
-    while let Some(found) = source[search..].find(name) {
-        let at = search + found;
-        let line_start = source[..at].rfind('\n').map_or(0, |i| i + 1);
-        let in_comment = source[line_start..at].contains("//");
-        let boundary_before = source[..at]
-            .chars()
-            .next_back()
-            .is_none_or(|c| !(c.is_alphanumeric() || c == '_'));
-        let rest = source[at + name.len()..].trim_start_matches([' ', '\t']);
-        if boundary_before && !in_comment && rest.starts_with(':') {
-            return Some(at);
-        }
-        search = at + name.len();
-    }
-    None
 }
 
 impl fmt::Display for SimError {
@@ -188,18 +170,5 @@ impl std::error::Error for SimError {
             ErrorKind::Io { source, .. } => Some(source),
             _ => None,
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn locates_nested_keys_after_their_parents() {
-        let src = "(\n  name: \"x\",\n  camera: (\n    // width: 1\n    width: 0,\n  ),\n)";
-        assert_eq!(locate_key(src, "camera.width"), (5, 5));
-        assert_eq!(locate_key(src, "name"), (2, 3));
-        assert_eq!(locate_key(src, "missing"), (1, 1));
     }
 }

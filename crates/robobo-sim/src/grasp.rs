@@ -123,12 +123,7 @@ impl GraspTask {
     /// Loads and validates a grasp task file.
     pub fn from_path(path: impl AsRef<Path>) -> Result<GraspTask, SimError> {
         let path = path.as_ref();
-        let source = std::fs::read_to_string(path).map_err(|source| {
-            SimError::new(ErrorKind::Io {
-                path: path.to_path_buf(),
-                source,
-            })
-        })?;
+        let source = SimError::read_source(path)?;
         GraspTask::from_ron_str(&source, &path.display().to_string())
     }
 
