@@ -420,14 +420,16 @@ fn no_tunnelling_through_walls_at_full_speed_over_100000_steps() {
         };
         let r = env.step(action).unwrap();
         let (x, y, h) = (sig(&env, "x"), sig(&env, "y"), sig(&env, "heading"));
-        // Every corner of the body stays inside the walls (1 mm of solver slack).
+        // Every corner of the body stays inside the walls, up to the contact solver's 1 mm allowed
+        // error (0.33 mm measured at worst over this run, below).
         for (fx, fy) in [(0.053, 0.058), (0.053, -0.058), (-0.146, 0.058), (-0.146, -0.058)] {
             let cx = x + fx * h.cos() - fy * h.sin();
             let cy = y + fx * h.sin() + fy * h.cos();
             deepest = deepest.max(cx.abs() - half).max(cy.abs() - half);
             assert!(
-                cx.abs() < half + 0.01 && cy.abs() < half + 0.01,
-                "step {step}: corner at ({cx}, {cy})"
+                cx.abs() < half + 0.001 && cy.abs() < half + 0.001,
+                "step {step}: corner at ({cx}, {cy}), {:.2} mm into the wall",
+                (cx.abs().max(cy.abs()) - half) * 1000.0
             );
         }
         assert!(env.signals().iter().all(|v| v.is_finite()), "step {step}: NaN");
@@ -872,6 +874,72 @@ fn the_touch_tasks_keep_their_golden_digests_over_the_whole_table() {
         .map(|(n, d)| format!("(\"{n}\", {d:#018x})"))
         .collect();
     assert_eq!(digests, GOLDEN_TOUCH, "digests now: [{}]", shown.join(", "));
+}
+
+/// FNV-1a over the grasp model's states, step seconds and signals over `steps` seeded steps (actions
+/// `(7 step + step / 5) mod n`, a new seeded attempt after each that ends).
+fn grasp_digest(seed: u64, steps: usize) -> u64 {
+    let task = robobo_sim::GraspTask::from_path(tasks_dir().join("grasp.ron")).unwrap();
+    let mut env = robobo_sim::GraspEnv::new(&task);
+    let mut hash = 0xcbf29ce484222325u64;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            hash ^= u64::from(b);
+            hash = hash.wrapping_mul(0x100000001b3);
+        }
+    };
+    eat(&(env.reset(seed) as u64).to_le_bytes());
+    let mut attempt = 0;
+    for step in 0..steps {
+        let r = env.step((step * 7 + step / 5) % task.num_actions()).unwrap();
+        eat(&(r.state as u64).to_le_bytes());
+        eat(&r.seconds.to_bits().to_le_bytes());
+        for v in env.signals() {
+            eat(&v.to_bits().to_le_bytes());
+        }
+        if r.terminated {
+            attempt += 1;
+            eat(&(env.reset(seed + attempt) as u64).to_le_bytes());
+        }
+    }
+    hash
+}
+
+#[test]
+fn the_pixel_tasks_and_the_grasp_model_keep_their_golden_digests() {
+    // Like the others: 600 seeded steps, seed 42, over the whole signal table and, for the pixel tasks,
+    // every grayscale frame of the stacked observation. A mismatch means what GOLDEN's doc says. The two
+    // pixel tasks share a digest for the reason the touch tasks do (they differ only in a metric).
+    const GOLDEN_PIXELS: [(&str, u64); 2] = [
+        ("touch_any_pixels", 0x401fa5ece49e1caa),
+        ("touch_front_pixels", 0x401fa5ece49e1caa),
+    ];
+    const GOLDEN_GRASP: u64 = 0xf90b335c276ee83b;
+    let mut digests: Vec<(&str, u64)> = GOLDEN_PIXELS
+        .iter()
+        .map(|&(name, _)| {
+            let task = load(name);
+            assert!(task.pixel_shape().is_some(), "{name} observes pixels");
+            let digest = trajectory_digest_of(&task, 42, 600, SIGNAL_NAMES.len());
+            assert_ne!(
+                digest,
+                trajectory_digest_of(&task, 43, 600, SIGNAL_NAMES.len()),
+                "{name}: the seed changes nothing"
+            );
+            (name, digest)
+        })
+        .collect();
+    let grasp = grasp_digest(42, 600);
+    assert_eq!(grasp, grasp_digest(42, 600), "grasp: same seed, different run");
+    assert_ne!(grasp, grasp_digest(43, 600), "grasp: the seed changes nothing");
+    digests.push(("grasp", grasp));
+    let shown: Vec<String> = digests
+        .iter()
+        .map(|(n, d)| format!("(\"{n}\", {d:#018x})"))
+        .collect();
+    let mut golden = GOLDEN_PIXELS.to_vec();
+    golden.push(("grasp", GOLDEN_GRASP));
+    assert_eq!(digests, golden, "digests now: [{}]", shown.join(", "));
 }
 
 /// The grayscale of a saved camera PNG, row by row from the top.

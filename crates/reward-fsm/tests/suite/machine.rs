@@ -73,16 +73,33 @@ fn warnings_for_unreachable_phases_and_shadowed_rules() {
 #[test]
 fn serde_round_trip_gives_an_identical_machine() {
     let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/rewards");
-    let mut sources = vec![SEED002.to_string()];
-    if let Ok(entries) = std::fs::read_dir(&shipped) {
-        // Files only: scenarios/rewards/grasp/ holds seed 000's machines (kept out of the arena grid).
-        let mut paths: Vec<_> = entries
-            .map(|e| e.unwrap().path())
-            .filter(|p| p.is_file())
-            .collect();
-        paths.sort();
-        sources.extend(paths.iter().map(|p| std::fs::read_to_string(p).unwrap()));
+    // Every shipped machine, in every folder (seed001/ and grasp/ too); a missing folder fails.
+    let mut paths = Vec::new();
+    let mut dirs = vec![shipped.clone()];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "ron") {
+                paths.push(path);
+            }
+        }
     }
+    paths.sort();
+    let shipped_in = |folder: &str| {
+        paths
+            .iter()
+            .filter(|p| p.parent().is_some_and(|d| d.ends_with(folder)))
+            .count()
+    };
+    let counts = (shipped_in("rewards"), shipped_in("seed001"), shipped_in("grasp"));
+    assert!(
+        counts.0 >= 3 && counts.1 >= 4 && counts.2 >= 3,
+        "the paper's 3 machines, seed 001's 4 and seed 000's 3, found {counts:?}: {paths:?}"
+    );
+    let mut sources = vec![SEED002.to_string()];
+    sources.extend(paths.iter().map(|p| std::fs::read_to_string(p).unwrap()));
     for src in &sources {
         let machine = load(src);
         let text = machine.to_ron().unwrap();
