@@ -5,7 +5,9 @@
 //! The figures, in the order of the measures that make the fast path:
 //! - `candle_loop`: candle's tensor API as a researcher writes it (forward, `huber`, `backward`, a
 //!   clip over the `GradStore`, `AdamW::step`). candle's matrix products use rayon's pool unless
-//!   `RAYON_NUM_THREADS=1`; `candle_threads` says how many it used.
+//!   `RAYON_NUM_THREADS=1`; `candle_loop threads_on_cpu` is how many of the process's threads ran
+//!   on a CPU during those updates (measured from Linux's per-thread run times; left out where the
+//!   kernel does not report them).
 //! - `candle_host_adam`: the same, with Adam fused into one host loop per tensor.
 //! - `fused_step`: the agent's own step: candle's `gemm` kernel called directly into reused buffers
 //!   (no thread pool), hand-written back-propagation, clip and Adam as single loops.
@@ -114,7 +116,10 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     let mut candle = CandleReference::from_dqn(&fused)?;
     let mut candle_host_adam = CandleReference::from_dqn(&fused)?.with_host_adam();
 
-    let candle_ups = median_result(runs, || updates_per_s(300, &batches, |b| Ok(candle.update(b)?)))?;
+    let (candle_ups, candle_threads) = super::threads_on_cpu(|| {
+        median_result(runs, || updates_per_s(300, &batches, |b| Ok(candle.update(b)?)))
+    });
+    let candle_ups = candle_ups?;
     let host_adam_ups = median_result(runs, || {
         updates_per_s(300, &batches, |b| Ok(candle_host_adam.update(b)?))
     })?;
@@ -148,12 +153,15 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     // Seed 001's pixel CNN (scenarios/agents/seed001/cnn.ron's layers): 4 x 64 x 64 frames, batch 32.
     let cnn = cnn_figures(runs, &mut rng)?;
 
-    let threads = std::env::var("RAYON_NUM_THREADS")
-        .ok()
-        .and_then(|s| s.parse::<f64>().ok())
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1.0, |n| n.get() as f64));
-    Ok(vec![
-        Figure::new("agent candle_threads", threads, "threads"),
+    let mut figures = Vec::new();
+    if let Some(threads) = candle_threads {
+        figures.push(Figure::new(
+            "agent candle_loop threads_on_cpu",
+            threads as f64,
+            "threads",
+        ));
+    }
+    figures.extend([
         Figure::new("agent candle_loop updates_per_s", candle_ups, "updates/s"),
         Figure::new("agent candle_host_adam updates_per_s", host_adam_ups, "updates/s"),
         Figure::new("agent fused_step updates_per_s", fused_ups, "updates/s"),
@@ -190,7 +198,8 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
             cnn.lstm_act,
             "us/action",
         ),
-    ])
+    ]);
+    Ok(figures)
 }
 
 /// The convolutional network's figures, candle's and the agent's own.

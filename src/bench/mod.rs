@@ -1,5 +1,6 @@
 //! `robobo-lab bench fsm|sim|agent`: one line per figure, `name value unit`, each a median of several runs.
 
+use std::collections::BTreeMap;
 use std::fmt;
 use std::time::Instant;
 
@@ -61,6 +62,42 @@ pub fn median_of(runs: usize, mut measure: impl FnMut() -> f64) -> f64 {
     median(&values)
 }
 
+/// On-CPU nanoseconds of every thread of this process, by thread id (Linux's
+/// `/proc/self/task/<tid>/schedstat`); `None` where the kernel does not report them.
+fn thread_run_times() -> Option<BTreeMap<u64, u64>> {
+    let mut times = BTreeMap::new();
+    for entry in std::fs::read_dir("/proc/self/task").ok()? {
+        let entry = entry.ok()?;
+        let Ok(tid) = entry.file_name().to_string_lossy().parse::<u64>() else {
+            continue;
+        };
+        // A thread may end between the listing and the read: it is then simply not counted.
+        if let Ok(text) = std::fs::read_to_string(entry.path().join("schedstat"))
+            && let Some(ns) = text.split_whitespace().next().and_then(|v| v.parse().ok())
+        {
+            times.insert(tid, ns);
+        }
+    }
+    Some(times)
+}
+
+/// Runs `work` and counts the threads of this process that ran on a CPU meanwhile and are still alive
+/// at its end (their on-CPU time grew, or they were started and ran), as a thread pool's workers are:
+/// the parallelism `work` really used, whatever any setting says. `None` where the kernel does not
+/// report per-thread run times.
+pub fn threads_on_cpu<R>(work: impl FnOnce() -> R) -> (R, Option<usize>) {
+    let before = thread_run_times();
+    let result = work();
+    let after = thread_run_times();
+    let count = before.zip(after).map(|(before, after)| {
+        after
+            .iter()
+            .filter(|&(tid, ns)| before.get(tid).is_none_or(|b| ns > b))
+            .count()
+    });
+    (result, count)
+}
+
 /// Seconds taken by `work`.
 pub fn seconds(work: impl FnOnce()) -> f64 {
     let start = Instant::now();
@@ -77,6 +114,52 @@ mod tests {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
         assert!(median(&[]).is_nan());
+    }
+
+    #[test]
+    fn threads_on_cpu_counts_the_threads_that_ran() {
+        use std::sync::mpsc;
+        let spin = || {
+            let start = Instant::now();
+            let mut x = 0u64;
+            while start.elapsed().as_millis() < 30 {
+                x = std::hint::black_box(x.wrapping_add(1));
+            }
+        };
+        let ((), alone) = threads_on_cpu(spin);
+        // Two workers that spin when told and stay alive until the count is taken (like a pool's).
+        let (done_tx, done_rx) = mpsc::channel();
+        let mut go = Vec::new();
+        let mut stop = Vec::new();
+        let workers: Vec<_> = (0..2)
+            .map(|_| {
+                let (go_tx, go_rx) = mpsc::channel::<()>();
+                let (stop_tx, stop_rx) = mpsc::channel::<()>();
+                go.push(go_tx);
+                stop.push(stop_tx);
+                let done = done_tx.clone();
+                std::thread::spawn(move || {
+                    go_rx.recv().unwrap();
+                    spin();
+                    done.send(()).unwrap();
+                    stop_rx.recv().unwrap();
+                })
+            })
+            .collect();
+        let ((), with_two) = threads_on_cpu(|| {
+            go.iter().for_each(|g| g.send(()).unwrap());
+            (0..2).for_each(|_| done_rx.recv().unwrap());
+        });
+        stop.iter().for_each(|s| s.send(()).unwrap());
+        workers.into_iter().for_each(|w| w.join().unwrap());
+        match (alone, with_two) {
+            // At least this thread, then it and the two workers (other test threads may add to both).
+            (Some(alone), Some(with_two)) => {
+                assert!(alone >= 1, "{alone}");
+                assert!(with_two >= 3, "{with_two}");
+            }
+            _ => assert!(!std::path::Path::new("/proc/self/task").exists()),
+        }
     }
 
     #[test]
