@@ -2,6 +2,7 @@
 
 mod fuzz;
 mod grid;
+mod located;
 mod merge;
 mod report;
 mod scenarios;
