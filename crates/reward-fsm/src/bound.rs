@@ -71,7 +71,8 @@ pub struct Termination<'a> {
 }
 
 /// What a step would have given had it started in a given phase (see
-/// [`BoundMachine::evaluate_from_every_phase`]).
+/// [`BoundMachine::evaluate_from_every_phase`]). Plain data for a caller's buffer; the same outcome with
+/// names and each term's reward is [`BoundMachine::counterfactual`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Counterfactual {
     /// The total reward, as [`StepOutcome::reward`].
@@ -80,6 +81,54 @@ pub struct Counterfactual {
     pub next_phase: usize,
     /// The kind of terminal condition that would have fired, if any.
     pub termination: Option<TerminalKind>,
+    /// The rule that would have fired, as an index into [`Machine::rule_names`].
+    pub rule: Option<usize>,
+    /// The terminal condition that would have fired, as an index into [`Machine::terminal_names`].
+    pub terminal: Option<usize>,
+    /// The fired rule's bonus plus the entered phase's `on_enter` (0 when no rule fires).
+    pub bonus: f64,
+    /// The terminal condition's reward (0 when none fires).
+    pub terminal_reward: f64,
+    /// The shaping `gamma * Phi(next) - Phi(current)` (0 without potentials).
+    pub shaping: f64,
+}
+
+/// A counterfactual outcome with names and each term's reward: what the step given to the last
+/// [`BoundMachine::evaluate_from_every_phase`] would have given from one phase.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CounterfactualOutcome<'a> {
+    /// The total reward: `terms` summed, plus `bonus`, `terminal_reward` and `shaping`.
+    pub reward: f64,
+    /// Each reward component's contribution, indexed like [`Machine::term_names`].
+    pub terms: &'a [f64],
+    /// The fired rule's bonus plus the entered phase's `on_enter`.
+    pub bonus: f64,
+    /// The terminal condition's reward.
+    pub terminal_reward: f64,
+    /// The shaping.
+    pub shaping: f64,
+    /// The phase it starts from.
+    pub phase: usize,
+    /// The phase after the step.
+    pub next_phase: usize,
+    /// The rule that would fire, if any.
+    pub transition: Option<TransitionTaken<'a>>,
+    /// The terminal condition that would fire, if any.
+    pub termination: Option<Termination<'a>>,
+}
+
+impl CounterfactualOutcome<'_> {
+    /// Whether a `Terminated` condition would fire.
+    pub fn terminated(&self) -> bool {
+        self.termination
+            .is_some_and(|t| t.kind == TerminalKind::Terminated)
+    }
+
+    /// Whether a `Truncated` condition would fire.
+    pub fn truncated(&self) -> bool {
+        self.termination
+            .is_some_and(|t| t.kind == TerminalKind::Truncated)
+    }
 }
 
 /// Per-episode statistics, reset by [`BoundMachine::reset`].
@@ -137,6 +186,10 @@ pub struct BoundMachine {
     potential: f64,
     ended: Option<usize>,
     terms: Vec<f64>,
+    /// The last counterfactual evaluation: one outcome per phase, and per phase each term's reward
+    /// (`phases x terms`, row-major).
+    counterfactuals: Vec<Counterfactual>,
+    counterfactual_terms: Vec<f64>,
     stats: EpisodeStats,
 }
 
@@ -197,6 +250,13 @@ impl BoundMachine {
             potential: 0.0,
             ended: None,
             terms: vec![0.0; def.term_names.len()],
+            counterfactuals: (0..def.phases.len())
+                .map(|p| Counterfactual {
+                    next_phase: p,
+                    ..Counterfactual::default()
+                })
+                .collect(),
+            counterfactual_terms: vec![0.0; def.phases.len() * def.term_names.len()],
             stats: EpisodeStats::default(),
             machine: machine.clone(),
         };
@@ -248,29 +308,107 @@ impl BoundMachine {
         self.ended.is_some()
     }
 
-    /// Writes the current phase as a one-hot (1.0 at the phase, 0.0 elsewhere) into `out`, which must
-    /// have [`BoundMachine::num_phases`] entries.
-    pub fn phase_one_hot(&self, out: &mut [f32]) -> Result<(), StepError> {
+    /// Writes the current phase as a one-hot (1 at the phase, 0 elsewhere) into `out`, which must have
+    /// [`BoundMachine::num_phases`] entries. Any float type: `f64` as the rewards, or `f32` as a network's
+    /// observation vector.
+    pub fn phase_one_hot<F: From<u8> + Copy>(&self, out: &mut [F]) -> Result<(), StepError> {
         if out.len() != self.num_phases() {
             return Err(StepError::PhaseSliceLength {
                 expected: self.num_phases(),
                 found: out.len(),
             });
         }
-        out.fill(0.0);
-        out[self.phase] = 1.0;
+        out.fill(F::from(0));
+        out[self.phase] = F::from(1);
         Ok(())
     }
 
+    /// Moves the episode to `phase` (to start an episode in a given phase, or to move one), as if a rule
+    /// had just entered it but paying nothing: `steps_in_phase` and the dwell counters restart, and with
+    /// shaping Phi(current) becomes the new phase's potential on the last signals seen (the previous
+    /// step's, or those given to [`Self::reset_with`]; 0 after a plain [`Self::reset`]). Fails after a
+    /// terminal condition has ended the episode (reset first) and for an index that is not a phase.
+    pub fn set_phase(&mut self, phase: usize) -> Result<(), StepError> {
+        if let Some(t) = self.ended {
+            return Err(StepError::EpisodeOver {
+                terminal: self.terminal_label(t),
+            });
+        }
+        let def = &*self.machine.def;
+        if phase >= def.phases.len() {
+            return Err(StepError::NoSuchPhase {
+                phase,
+                phases: def.phases.len(),
+            });
+        }
+        self.phase = phase;
+        self.steps_in_phase = 0;
+        self.dwell.fill(0);
+        self.potential = match (
+            &def.phases[phase].potential,
+            self.has_prev_regs,
+            &def.automatic_potentials,
+        ) {
+            (_, _, Some(v)) => v[phase],
+            (Some(potential), true, None) => potential.eval(&mut self.prev_regs),
+            _ => 0.0,
+        };
+        Ok(())
+    }
+
+    /// The outcome from `phase` of the step given to the last [`Self::evaluate_from_every_phase`], with
+    /// each term's reward, the rule and the terminal condition by name. Before any evaluation every
+    /// outcome is all zeros, staying in its phase.
+    pub fn counterfactual(&self, phase: usize) -> Result<CounterfactualOutcome<'_>, StepError> {
+        let def = &*self.machine.def;
+        let Some(c) = self.counterfactuals.get(phase) else {
+            return Err(StepError::NoSuchPhase {
+                phase,
+                phases: def.phases.len(),
+            });
+        };
+        let n = def.term_names.len();
+        let terms = &self.counterfactual_terms[phase * n..(phase + 1) * n];
+        Ok(CounterfactualOutcome {
+            reward: c.reward,
+            terms,
+            bonus: c.bonus,
+            terminal_reward: c.terminal_reward,
+            shaping: c.shaping,
+            phase,
+            next_phase: c.next_phase,
+            transition: c.rule.map(|r| {
+                let rule = &def.rules[r];
+                TransitionTaken {
+                    rule: r,
+                    name: &rule.name,
+                    kind: rule.kind,
+                    from: phase,
+                    to: c.next_phase,
+                }
+            }),
+            termination: c.terminal.map(|t| {
+                let terminal = &def.terminals[t];
+                Termination {
+                    kind: terminal.kind,
+                    reason: &terminal.name,
+                    terminal: t,
+                }
+            }),
+        })
+    }
+
     /// Starts a new episode in the initial phase. The stateful helpers start fresh: on the first step
-    /// `prev(e)` is `e` and `delta(e)` is 0; Phi of the starting state is taken as 0.
+    /// `prev(e)` is `e` and `delta(e)` is 0; Phi of the starting state is taken as 0 (with automatic
+    /// shaping it is the initial phase's potential, a constant).
     pub fn reset(&mut self) {
         let def = &*self.machine.def;
         self.phase = def.initial;
         self.steps_in_phase = 0;
         self.episode_step = 0;
         self.dwell.fill(0);
-        self.potential = 0.0;
+        // Automatic potentials are constants: Phi of the initial phase needs no signals.
+        self.potential = def.automatic_potentials.as_ref().map_or(0.0, |v| v[def.initial]);
         self.ended = None;
         self.slots_primed = false;
         self.has_prev_regs = false;
@@ -566,12 +704,20 @@ impl BoundMachine {
         let def: &Definition = &self.machine.def;
         let sip = def.steps_in_phase_register();
         let actual_sip = self.regs[sip];
+        let n_terms = def.term_names.len();
+        self.counterfactual_terms.fill(0.0);
         for (u, slot) in out.iter_mut().enumerate() {
             let current = u == self.phase;
             let phase = &def.phases[u];
-            let phi_now = match (&phase.potential, current, self.has_prev_regs) {
-                (_, true, _) => self.potential,
-                (Some(potential), false, true) => potential.eval(&mut self.prev_regs),
+            let phi_now = match (
+                &phase.potential,
+                current,
+                self.has_prev_regs,
+                &def.automatic_potentials,
+            ) {
+                (_, true, _, _) => self.potential,
+                (_, false, _, Some(v)) => v[u],
+                (Some(potential), false, true, None) => potential.eval(&mut self.prev_regs),
                 _ => 0.0,
             };
             self.regs[sip] = if current { actual_sip } else { 1.0 };
@@ -579,9 +725,12 @@ impl BoundMachine {
             crate::expr::run(&block.code, &mut self.regs);
             let (term_results, rest) = block.results.split_at(phase.terms.len());
             let (terminal_results, rule_results) = rest.split_at(phase.terminals.len());
-            let mut reward = 0.0;
+            let row = &mut self.counterfactual_terms[u * n_terms..(u + 1) * n_terms];
+            let mut term_total = 0.0;
             for (term, &result) in phase.terms.iter().zip(term_results) {
-                reward += term.weight * self.regs[result as usize];
+                let contribution = term.weight * self.regs[result as usize];
+                row[term.component] += contribution;
+                term_total += contribution;
             }
             let terminal = phase
                 .terminals
@@ -590,8 +739,11 @@ impl BoundMachine {
                 .find(|(_, result)| self.regs[**result as usize] != 0.0)
                 .map(|(&t, _)| t);
             let mut next = u;
+            let mut rule_fired = None;
+            let mut bonus = 0.0;
+            let mut terminal_reward = 0.0;
             if let Some(t) = terminal {
-                reward += def.terminals[t].reward;
+                terminal_reward = def.terminals[t].reward;
             } else {
                 for (&r, &result) in phase.rules.iter().zip(rule_results) {
                     let rule = &def.rules[r];
@@ -599,26 +751,34 @@ impl BoundMachine {
                         let accumulated = if current { self.dwell[r] } else { 0 };
                         if accumulated + 1 >= rule.dwell {
                             next = rule.to;
-                            reward += rule.bonus + def.phases[next].on_enter;
+                            bonus = rule.bonus + def.phases[next].on_enter;
+                            rule_fired = Some(r);
                             break;
                         }
                     }
                 }
             }
             let kind = terminal.map(|t| def.terminals[t].kind);
+            let mut shaping = 0.0;
             if def.shaping {
                 let phi_next = match (&def.phases[next].potential, kind) {
                     (Some(potential), None | Some(TerminalKind::Truncated)) => potential.eval(&mut self.regs),
                     _ => 0.0,
                 };
-                reward += self.gamma * phi_next - phi_now;
+                shaping = self.gamma * phi_next - phi_now;
             }
             *slot = Counterfactual {
-                reward,
+                reward: term_total + bonus + terminal_reward + shaping,
                 next_phase: next,
                 termination: kind,
+                rule: rule_fired,
+                terminal,
+                bonus,
+                terminal_reward,
+                shaping,
             };
         }
+        self.counterfactuals.copy_from_slice(out);
         self.regs[sip] = actual_sip;
         Ok(())
     }

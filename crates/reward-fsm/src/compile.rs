@@ -4,7 +4,7 @@
 use crate::error::{Error, ErrorKind, Warning, WarningKind};
 use crate::expr::{self, BUILTINS, Expr, ExprErrorKind, Program, Scope, SlotKind, Type};
 use crate::locate::{self, Literal, Position};
-use crate::spec::{MachineSpec, SignalType, TerminalKind, Text};
+use crate::spec::{MachineSpec, ShapingSpec, SignalType, TerminalKind, Text};
 
 /// A compiled machine.
 #[derive(Debug)]
@@ -20,6 +20,8 @@ pub(crate) struct Definition {
     pub(crate) initial: usize,
     /// Some phase has a potential: shaping is on.
     pub(crate) shaping: bool,
+    /// With `shaping: Automatic(...)`: each phase's potential Phi(u) = -v(u).
+    pub(crate) automatic_potentials: Option<Vec<f64>>,
     /// The constants' registers start here (after the inputs); they hold `constants`.
     pub(crate) const_base: usize,
     pub(crate) constants: Vec<f64>,
@@ -74,6 +76,9 @@ pub(crate) struct Term {
     /// Index into the machine's term components.
     pub(crate) component: usize,
     pub(crate) weight: f64,
+    /// The term's reward as value iteration counts it: `weight * c` for a constant, `weight` for a
+    /// boolean (what it pays when its condition holds), 0 for any other expression.
+    pub(crate) stay_value: f64,
 }
 
 /// Whether a rule is a fallback or a phase's own transition.
@@ -99,6 +104,7 @@ pub(crate) struct Rule {
 #[derive(Debug)]
 pub(crate) struct Terminal {
     pub(crate) name: String,
+    pub(crate) guard_text: String,
     pub(crate) kind: TerminalKind,
     pub(crate) reward: f64,
     /// Empty: every phase.
@@ -145,6 +151,12 @@ impl<'a> Locator<'a> {
 
     fn start(&self) -> Option<Position> {
         self.src.map(locate::first_token)
+    }
+
+    /// Where `word` first occurs in the source (for values that are not strings).
+    fn start_of(&self, word: &str) -> Option<Position> {
+        let src = self.src?;
+        src.find(word).map(|offset| locate::position_of(src, offset))
     }
 
     fn error(&self, kind: ErrorKind, at: &Text, context: &str, message: impl Into<String>) -> Error {
@@ -208,6 +220,18 @@ impl Compiler<'_, '_> {
         want: Option<(Type, &str)>,
         context: &str,
     ) -> Result<Expr, Error> {
+        self.typed_expression(scope, text, want, context)
+            .map(|(expr, _)| expr)
+    }
+
+    /// [`Self::expression`] with the expression's type.
+    fn typed_expression(
+        &self,
+        scope: &mut Scope<'_>,
+        text: &Text,
+        want: Option<(Type, &str)>,
+        context: &str,
+    ) -> Result<(Expr, Type), Error> {
         let source = text.as_str();
         let (expr, ty) = expr::check_text(source, scope).map_err(|e| {
             let kind = match e.kind {
@@ -258,7 +282,7 @@ impl Compiler<'_, '_> {
                 ),
             ));
         }
-        Ok(expr)
+        Ok((expr, ty))
     }
 }
 
@@ -392,7 +416,13 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 ));
             }
             let weight = compiler.finite(term.weight, "the weight", &term.name, &context)?;
-            let expr = compiler.expression(&mut scope, &term.expr, None, &context)?;
+            let (expr, ty) = compiler.typed_expression(&mut scope, &term.expr, None, &context)?;
+            // What value iteration counts for this term while the machine stays (see `value_iteration`).
+            let stay_value = match (&expr, ty) {
+                (Expr::Const(c), _) => weight * c,
+                (_, Type::Bool) => weight,
+                _ => 0.0,
+            };
             phase_term_exprs.push(expr.clone());
             let component = match term_names.iter().position(|n| n == term.name.as_str()) {
                 Some(c) => c,
@@ -405,6 +435,7 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
                 name: term.name.as_str().to_string(),
                 component,
                 weight,
+                stay_value,
             });
         }
         let on_enter = compiler.finite(phase.on_enter, "`on_enter`", &phase.name, &phase_context)?;
@@ -595,10 +626,49 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
         terminal_exprs.push(guard.clone());
         terminals.push(Terminal {
             name: terminal.name.as_str().to_string(),
+            guard_text: terminal.when.as_str().to_string(),
             kind: terminal.kind,
             reward,
             phases: in_phases,
         });
+    }
+
+    // Automatic shaping: constant potentials from value iteration over the phase graph.
+    let mut automatic_potentials = None;
+    if let Some(ShapingSpec::Automatic { gamma }) = spec.shaping {
+        let place = loc.start_of("Automatic");
+        if !(0.0..1.0).contains(&gamma) {
+            return Err(Error::new(
+                ErrorKind::InvalidValue,
+                loc.origin,
+                place,
+                Some("machine shaping".into()),
+                format!("the value iteration's gamma must be in [0, 1), found {gamma}"),
+            ));
+        }
+        let own = spec
+            .phases
+            .iter()
+            .find_map(|p| p.potential.as_ref().map(|t| (t, Some(&p.name))));
+        if let Some((text, phase)) = own.or(spec.potential.as_ref().map(|t| (t, None))) {
+            let context = match phase {
+                Some(name) => format!("phase \"{}\", potential", name.as_str()),
+                None => "machine potential".to_string(),
+            };
+            return Err(loc.error(
+                ErrorKind::InvalidValue,
+                text,
+                &context,
+                "`shaping: Automatic(...)` computes every phase's potential: remove this one",
+            ));
+        }
+        let values = value_iteration(&phases, &rules, &terminals, gamma);
+        let potentials: Vec<f64> = values.iter().map(|v| -v).collect();
+        for (phase, &phi) in phases.iter_mut().zip(&potentials) {
+            phase.potential = Some(emitter.emit(&Expr::Const(phi)));
+        }
+        shaping = true;
+        automatic_potentials = Some(potentials);
     }
 
     let warnings = warnings(loc, &spec, &phases, &rules, &rule_literals, &guard_exprs, initial);
@@ -645,11 +715,51 @@ pub(crate) fn compile(spec: MachineSpec, loc: &Locator<'_>) -> Result<Definition
         slots,
         initial,
         shaping,
+        automatic_potentials,
         const_base: layout.const_base,
         constants: layout.constants,
         registers: layout.registers,
         warnings,
     })
+}
+
+/// The value v(u) of each phase, by value iteration over the phase graph as the reference's
+/// `value_iteration` computes it (in-place sweeps in phase order until no value moves by more than
+/// 1e-7): v(u) = max over the ways out of u of `reward + gamma * v(next)`. The ways out are each rule
+/// (its bonus plus the entered phase's `on_enter`, then v of that phase), each `Terminated` terminal
+/// that applies (its reward, then 0), and staying (the terms' values, see [`Term::stay_value`], then
+/// v(u)). `Truncated` terminals are time limits, not ends of the task, and are not ways out.
+pub(crate) fn value_iteration(
+    phases: &[Phase],
+    rules: &[Rule],
+    terminals: &[Terminal],
+    gamma: f64,
+) -> Vec<f64> {
+    let mut v = vec![0.0; phases.len()];
+    // gamma < 1 makes this a contraction; the bound only guards against a pathological float loop.
+    for _ in 0..1_000_000 {
+        let mut error: f64 = 0.0;
+        for u in 0..phases.len() {
+            let phase = &phases[u];
+            let stay: f64 = phase.terms.iter().map(|t| t.stay_value).sum::<f64>() + gamma * v[u];
+            let mut best = stay;
+            for &r in &phase.rules {
+                let rule = &rules[r];
+                best = best.max(rule.bonus + phases[rule.to].on_enter + gamma * v[rule.to]);
+            }
+            for &t in &phase.terminals {
+                if terminals[t].kind == TerminalKind::Terminated {
+                    best = best.max(terminals[t].reward);
+                }
+            }
+            error = error.max((best - v[u]).abs());
+            v[u] = best;
+        }
+        if error <= 1e-7 {
+            break;
+        }
+    }
+    v
 }
 
 fn warnings(

@@ -57,6 +57,12 @@ pub enum ErrorKind {
     MissingSignal,
     /// The discount factor given to bind is outside [0, 1].
     InvalidGamma,
+    /// The file is not plain UTF-8 text (an invalid byte, or a byte-order mark).
+    Encoding,
+    /// A line of a reward machine in the reference's text format (`.txt`) is malformed.
+    ReferenceSyntax,
+    /// A reference-format transition names a reward function that cannot be imported.
+    UnknownRewardFunction,
 }
 
 impl Error {
@@ -223,6 +229,14 @@ pub enum StepError {
         part: String,
         /// Its value.
         value: f64,
+    },
+    /// A phase index (given to `set_phase` or `counterfactual`) is not a phase of the machine.
+    #[error("there is no phase {phase} (the machine has {phases} phases)")]
+    NoSuchPhase {
+        /// The index given.
+        phase: usize,
+        /// The number of phases.
+        phases: usize,
     },
     /// The slice given to `phase_one_hot` or `evaluate_from_every_phase` has the wrong length.
     #[error("expected a slice of {expected} entries (one per phase), found {found}")]

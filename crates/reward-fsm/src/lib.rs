@@ -74,6 +74,60 @@
 //! assert_eq!(bound.episode_stats().term_sums, vec![5.0, 1.0]);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! # Machines from the literature, traces and automatic shaping
+//!
+//! [`Machine::from_reference_str`] (and [`Machine::from_path`] on a `.txt` file) reads the text format of
+//! the reference implementation of reward machines (Toro Icarte et al., JAIR 2022) without evaluating
+//! anything; each proposition becomes a `Bool` signal, each state a phase `u<id>`. [`Semantics`] chooses
+//! the reference's code or its comments where they disagree (FORMAT.md lists the places).
+//! `shaping: Automatic(gamma: ...)` in RON, or [`ImportOptions::automatic_shaping`], computes every
+//! phase's potential by value iteration over the phase graph ([`Machine::automatic_potentials`]).
+//! Stepping a bound machine through recorded signals gives a trace (what `robobo-lab trace` writes as
+//! CSV): the phases before and after, the reward and its parts, and the rule or terminal that fired.
+//!
+//! ```
+//! use reward_fsm::{Counterfactual, ImportOptions, Machine, Semantics};
+//!
+//! // The reference's office-world task 4: visit a, b, c and d in order (d pays 1); never touch n.
+//! let text = "0 # initial state
+//! [4] # terminal state
+//! (0,0,'!a&!n',ConstantRewardFunction(0))
+//! (0,1,'a&!n',ConstantRewardFunction(0))
+//! (1,1,'!b&!n',ConstantRewardFunction(0))
+//! (1,2,'b&!n',ConstantRewardFunction(0))
+//! (2,2,'!c&!n',ConstantRewardFunction(0))
+//! (2,3,'c&!n',ConstantRewardFunction(0))
+//! (3,3,'!d&!n',ConstantRewardFunction(0))
+//! (3,4,'d&!n',ConstantRewardFunction(1))";
+//! let options = ImportOptions { semantics: Semantics::Reference, automatic_shaping: Some(0.9) };
+//! let machine = Machine::from_reference_str(text, "office_t4.txt", &options)?;
+//! // v = 0.729, 0.81, 0.9, 1 by value iteration; Phi = -v.
+//! let phi = machine.automatic_potentials().unwrap_or_default();
+//! assert!((phi[0] + 0.729).abs() < 1e-12 && (phi[3] + 1.0).abs() < 1e-12);
+//!
+//! // A recorded table: the signals a, b, c, d, n of each step.
+//! let names = ["a", "b", "c", "d", "n"];
+//! let rows = [[1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0]];
+//! let mut bound = machine.bind(&names, 0.9)?;
+//! let mut trace = Vec::new();
+//! for row in &rows {
+//!     let step = bound.step(row)?;
+//!     let phases: Vec<&str> = machine.phase_names().collect();
+//!     let fired = step.transition.map_or("", |t| t.name);
+//!     trace.push(format!("{} -> {} {fired} {:.3}", phases[step.phase], phases[step.next_phase], step.reward));
+//! }
+//! // Progress along the optimal path pays 0.9 * Phi(next) - Phi(u) = 0; staying pays 0.1 * v(u).
+//! assert_eq!(trace, ["u0 -> u1 u0_to_u1 0.000", "u1 -> u1  0.081", "u1 -> u2 u1_to_u2 0.000"]);
+//!
+//! // Counterfactual outcomes of one step from every phase (for CRM), with names and term rewards.
+//! let mut out = vec![Counterfactual::default(); bound.num_phases()];
+//! bound.evaluate_from_every_phase(&[0.0, 0.0, 0.0, 1.0, 0.0], &mut out)?;
+//! let from_u3 = bound.counterfactual(3)?;
+//! assert_eq!(from_u3.termination.map(|t| t.reason), Some("u3_to_u4"));
+//! assert!((from_u3.reward - 2.0).abs() < 1e-12); // 1 + 0.9 * 0 - (-1)
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod bound;
@@ -82,13 +136,23 @@ mod error;
 mod expr;
 mod locate;
 mod machine;
+mod reference;
 mod spec;
 
 #[doc = include_str!("../FORMAT.md")]
 pub mod file_format {}
 
-pub use bound::{BoundMachine, Counterfactual, EpisodeStats, StepOutcome, Termination, TransitionTaken};
+/// The README's example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
+
+pub use bound::{
+    BoundMachine, Counterfactual, CounterfactualOutcome, EpisodeStats, StepOutcome, Termination,
+    TransitionTaken,
+};
 pub use compile::RuleKind;
 pub use error::{Error, ErrorKind, StepError, Warning, WarningKind};
-pub use machine::Machine;
+pub use machine::{Graph, GraphPhase, GraphRule, GraphTerminal, Machine};
+pub use reference::{ImportOptions, Semantics};
 pub use spec::{SignalType, TerminalKind};

@@ -205,6 +205,38 @@ pub(crate) fn first_token(src: &str) -> Position {
     position_of(src, i)
 }
 
+/// The text of a machine file read as bytes: plain UTF-8, without a byte-order mark. Anything else is an
+/// [`ErrorKind::Encoding`](crate::ErrorKind::Encoding) error at the line and column of the first bad byte
+/// (columns count the characters before it).
+pub(crate) fn decode<'b>(bytes: &'b [u8], origin: &str) -> Result<&'b str, crate::Error> {
+    const BOM: &[u8] = b"\xEF\xBB\xBF";
+    if bytes.starts_with(BOM) {
+        return Err(crate::Error::new(
+            crate::ErrorKind::Encoding,
+            origin,
+            Some(Position { line: 1, column: 1 }),
+            None,
+            "the file starts with a byte-order mark (U+FEFF): save it as UTF-8 without one",
+        ));
+    }
+    std::str::from_utf8(bytes).map_err(|e| {
+        let valid = &bytes[..e.valid_up_to()];
+        // The prefix is valid UTF-8 by construction; an empty one only if it were not.
+        let prefix = std::str::from_utf8(valid).unwrap_or_default();
+        crate::Error::new(
+            crate::ErrorKind::Encoding,
+            origin,
+            Some(position_of(prefix, prefix.len())),
+            None,
+            format!(
+                "not UTF-8: byte 0x{:02X} cannot start or continue a character here (a Latin-1 or \
+                 Windows-1252 file?): save the file as UTF-8",
+                bytes[e.valid_up_to()]
+            ),
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

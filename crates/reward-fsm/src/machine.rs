@@ -9,6 +9,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::bound::BoundMachine;
 use crate::compile::{self, Definition, Locator, RuleKind};
 use crate::error::{Error, ErrorKind, Warning};
+use crate::reference::ImportOptions;
 use crate::spec::{self, MachineSpec, TerminalKind};
 
 /// A reward machine: signals, phases with weighted terms, rules and terminal conditions, checked and
@@ -28,20 +29,48 @@ impl PartialEq for Machine {
 }
 
 impl Machine {
-    /// Loads a machine file; errors name the file, line and column.
+    /// Loads a machine file; errors name the file, line and column. A file whose name ends in `.txt` is
+    /// read in the reference's text format with its default [`ImportOptions`] (see
+    /// [`Machine::from_reference_str`]); any other is RON. A file that is not UTF-8, or starts with a
+    /// byte-order mark, is an [`ErrorKind::Encoding`] error at the first bad byte.
     pub fn from_path(path: impl AsRef<Path>) -> Result<Machine, Error> {
         let path = path.as_ref();
         let origin = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| {
-            Error::new(
-                ErrorKind::Io,
-                &origin,
-                None,
-                None,
-                format!("cannot read the file: {e}"),
-            )
-        })?;
-        Machine::from_ron_str(&src, &origin)
+        let bytes = read(path, &origin)?;
+        Machine::from_source(crate::locate::decode(&bytes, &origin)?, &origin)
+    }
+
+    /// Loads a machine file in the reference's text format with the given options (whatever its
+    /// extension); errors as [`Machine::from_path`].
+    pub fn from_reference_path(path: impl AsRef<Path>, options: &ImportOptions) -> Result<Machine, Error> {
+        let path = path.as_ref();
+        let origin = path.display().to_string();
+        let bytes = read(path, &origin)?;
+        Machine::from_reference_str(crate::locate::decode(&bytes, &origin)?, &origin, options)
+    }
+
+    /// Loads machine text whose format the origin's extension names: `.txt` the reference's text format
+    /// (default [`ImportOptions`]), anything else RON. The one loader behind [`Machine::from_path`], for
+    /// text that was read elsewhere (a run's saved configuration).
+    pub fn from_source(src: &str, origin: &str) -> Result<Machine, Error> {
+        crate::locate::decode(src.as_bytes(), origin)?;
+        if is_reference_file(origin) {
+            Machine::from_reference_str(src, origin, &ImportOptions::default())
+        } else {
+            Machine::from_ron_str(src, origin)
+        }
+    }
+
+    /// Imports a machine in the reference implementation's text format (line 1 the initial state, line 2
+    /// the list of terminal states, then `(u1, u2, 'dnf', ConstantRewardFunction(r))` lines), without
+    /// evaluating anything; errors name the file, line and column. The mapping onto phases, rules and
+    /// terminals, and where [`Semantics::Reference`] and [`Semantics::AsCommented`] differ, are in
+    /// FORMAT.md. [`Machine::to_ron`] gives the equivalent RON.
+    pub fn from_reference_str(src: &str, origin: &str, options: &ImportOptions) -> Result<Machine, Error> {
+        crate::locate::decode(src.as_bytes(), origin)?;
+        let spec = crate::reference::import(src, origin, options)?;
+        let def = compile::compile(spec, &Locator::new(origin, None))?;
+        Ok(Machine { def: Arc::new(def) })
     }
 
     /// Loads a machine from RON text; `origin` names it in errors (a file name, or e.g. `<inline>`).
@@ -63,6 +92,64 @@ impl Machine {
         })?;
         let def = compile::compile(spec, &Locator::new(origin, Some(src)))?;
         Ok(Machine { def: Arc::new(def) })
+    }
+
+    /// The machine's structure: phases, rules and terminals with their guards' source text, for tools
+    /// that reason over the machine (value iteration, product MDPs, drawings).
+    pub fn graph(&self) -> Graph<'_> {
+        let d = &*self.def;
+        Graph {
+            initial: d.initial,
+            phases: d
+                .phases
+                .iter()
+                .enumerate()
+                .map(|(p, phase)| GraphPhase {
+                    name: &phase.name,
+                    terms: phase.terms.iter().map(|t| (t.name.as_str(), t.weight)).collect(),
+                    on_enter: phase.on_enter,
+                    has_potential: phase.potential.is_some(),
+                    automatic_potential: d.automatic_potentials.as_ref().map(|v| v[p]),
+                    rules: &phase.rules,
+                    terminals: &phase.terminals,
+                })
+                .collect(),
+            rules: d
+                .rules
+                .iter()
+                .map(|r| GraphRule {
+                    name: &r.name,
+                    kind: r.kind,
+                    from: &r.from,
+                    to: r.to,
+                    guard: &r.guard_text,
+                    dwell: r.dwell,
+                    bonus: r.bonus,
+                })
+                .collect(),
+            terminals: d
+                .terminals
+                .iter()
+                .map(|t| GraphTerminal {
+                    name: &t.name,
+                    kind: t.kind,
+                    guard: &t.guard_text,
+                    reward: t.reward,
+                    phases: &t.phases,
+                })
+                .collect(),
+        }
+    }
+
+    /// With `shaping: Automatic(...)`: each phase's potential Phi(u) = -v(u) (indexed like
+    /// [`Machine::phase_names`]).
+    pub fn automatic_potentials(&self) -> Option<&[f64]> {
+        self.def.automatic_potentials.as_deref()
+    }
+
+    /// The index of the phase named `name`.
+    pub fn phase_index(&self, name: &str) -> Option<usize> {
+        self.def.phases.iter().position(|p| p.name == name)
     }
 
     /// The machine as RON text; loading it again gives an equal machine.
@@ -241,6 +328,95 @@ impl Machine {
         out.push_str("}\n");
         out
     }
+}
+
+/// The bytes of a machine file.
+fn read(path: &Path, origin: &str) -> Result<Vec<u8>, Error> {
+    std::fs::read(path).map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            origin,
+            None,
+            None,
+            format!("cannot read the file: {e}"),
+        )
+    })
+}
+
+/// Whether `origin` names a file in the reference's text format (`.txt`).
+pub(crate) fn is_reference_file(origin: &str) -> bool {
+    Path::new(origin)
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("txt"))
+}
+
+/// A machine's structure, from [`Machine::graph`]. Indices refer to the lists of this graph (which are
+/// ordered as [`Machine::phase_names`], [`Machine::rule_names`] and [`Machine::terminal_names`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Graph<'a> {
+    /// The initial phase's index.
+    pub initial: usize,
+    /// The phases.
+    pub phases: Vec<GraphPhase<'a>>,
+    /// Every rule: transitions and fallbacks.
+    pub rules: Vec<GraphRule<'a>>,
+    /// Every terminal condition.
+    pub terminals: Vec<GraphTerminal<'a>>,
+}
+
+/// A phase of a [`Graph`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphPhase<'a> {
+    /// The phase's name.
+    pub name: &'a str,
+    /// Its terms' names and weights, in file order.
+    pub terms: Vec<(&'a str, f64)>,
+    /// The bonus paid on entering it.
+    pub on_enter: f64,
+    /// Whether it has a potential (its own, the machine's, or an automatic one).
+    pub has_potential: bool,
+    /// Its automatic potential -v(u), with `shaping: Automatic(...)`.
+    pub automatic_potential: Option<f64>,
+    /// The rules checked from it, in priority order (fallbacks first), as indices into
+    /// [`Graph::rules`].
+    pub rules: &'a [usize],
+    /// The terminal conditions that apply in it, in the order they are checked, as indices into
+    /// [`Graph::terminals`].
+    pub terminals: &'a [usize],
+}
+
+/// A rule of a [`Graph`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphRule<'a> {
+    /// The rule's name.
+    pub name: &'a str,
+    /// Transition or fallback.
+    pub kind: RuleKind,
+    /// The phases it leads from (one for a transition).
+    pub from: &'a [usize],
+    /// The phase it leads to.
+    pub to: usize,
+    /// The guard's source text.
+    pub guard: &'a str,
+    /// Consecutive steps the guard must hold.
+    pub dwell: u32,
+    /// The bonus it pays (the entered phase's `on_enter` comes on top).
+    pub bonus: f64,
+}
+
+/// A terminal condition of a [`Graph`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphTerminal<'a> {
+    /// Its name.
+    pub name: &'a str,
+    /// Terminated or truncated.
+    pub kind: TerminalKind,
+    /// The condition's source text.
+    pub guard: &'a str,
+    /// The reward it pays.
+    pub reward: f64,
+    /// The phases it applies in; empty: every phase.
+    pub phases: &'a [usize],
 }
 
 /// Escapes a DOT string: quotes and backslashes, newlines as `\n`.

@@ -110,6 +110,40 @@ pub(crate) struct MachineSpec {
     pub(crate) terminals: Vec<TerminalSpec>,
     #[serde(default, with = "optional_text", skip_serializing_if = "Option::is_none")]
     pub(crate) potential: Option<Text>,
+    #[serde(default, with = "optional_shaping", skip_serializing_if = "Option::is_none")]
+    pub(crate) shaping: Option<ShapingSpec>,
+}
+
+/// `shaping: Automatic(gamma: 0.9)`: potentials computed from the machine itself.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) enum ShapingSpec {
+    /// Phi(u) = -v(u), v by value iteration over the phase graph with this discount.
+    Automatic {
+        /// The value iteration's discount, in [0, 1).
+        gamma: f64,
+    },
+}
+
+/// The shaping is written plainly (`shaping: Automatic(gamma: 0.9)`), not as `Some(...)`.
+mod optional_shaping {
+    use super::*;
+
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(
+        deserializer: D,
+    ) -> Result<Option<ShapingSpec>, D::Error> {
+        ShapingSpec::deserialize(deserializer).map(Some)
+    }
+
+    pub(crate) fn serialize<S: Serializer>(
+        shaping: &Option<ShapingSpec>,
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        match shaping {
+            Some(shaping) => shaping.serialize(serializer),
+            None => serializer.serialize_none(),
+        }
+    }
 }
 
 fn text_is_empty(text: &Text) -> bool {

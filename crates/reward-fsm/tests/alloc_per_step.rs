@@ -65,6 +65,8 @@ fn stepping_and_resetting_never_allocate() {
     let mut values = vec![0.0; names.len()];
     let mut out = vec![Counterfactual::default(); bound.num_phases()];
     let mut one_hot = vec![0.0f32; bound.num_phases()];
+    let mut one_hot_f64 = vec![0.0f64; bound.num_phases()];
+    let mut named = 0;
     let mut transitions = 0;
     let mut episodes = 0;
 
@@ -82,10 +84,13 @@ fn stepping_and_resetting_never_allocate() {
             *v = f64::from((step + i as u32) % 7) * 0.5;
         }
         bound.evaluate_from_every_phase(&values, &mut out).unwrap();
+        let counterfactual = bound.counterfactual(step as usize % out.len()).unwrap();
+        named += usize::from(counterfactual.transition.is_some() || counterfactual.termination.is_some());
         let outcome = bound.step(&values).unwrap();
         transitions += usize::from(outcome.transition.is_some());
         let ended = outcome.termination.is_some();
         bound.phase_one_hot(&mut one_hot).unwrap();
+        bound.phase_one_hot(&mut one_hot_f64).unwrap();
         if ended {
             bound.reset_with(&values).unwrap();
             episodes += 1;
@@ -94,8 +99,43 @@ fn stepping_and_resetting_never_allocate() {
     WATCHED.with(|w| w.set(false));
     let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
     assert!(
-        transitions > 100 && episodes > 10,
-        "the stream must exercise the machine ({transitions}, {episodes})"
+        transitions > 100 && episodes > 10 && named > 100,
+        "the stream must exercise the machine ({transitions}, {episodes}, {named})"
     );
+    assert_eq!(allocations, 0, "allocations during 5000 steps");
+}
+
+#[test]
+fn an_imported_machine_with_automatic_shaping_steps_without_allocating() {
+    let text = "0\n[3]\n(0,0,'!a&!n',ConstantRewardFunction(0))\n(0,1,'a&!n',ConstantRewardFunction(0))\n\
+                (1,1,'!b&!n',ConstantRewardFunction(0.5))\n(1,2,'b&!n',ConstantRewardFunction(0))\n\
+                (2,3,'c',ConstantRewardFunction(1))\n(2,2,'!c',ConstantRewardFunction(0))";
+    let options = reward_fsm::ImportOptions {
+        semantics: reward_fsm::Semantics::Reference,
+        automatic_shaping: Some(0.9),
+    };
+    let machine = Machine::from_reference_str(text, "chain.txt", &options).unwrap();
+    let names = ["n", "c", "b", "a", "x"];
+    let mut bound = machine.bind(&names, 0.9).unwrap();
+    let mut out = vec![Counterfactual::default(); bound.num_phases()];
+    let mut values = [0.0; 5];
+    let mut episodes = 0;
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    WATCHED.with(|w| w.set(true));
+    for step in 0..5000usize {
+        for (i, v) in values.iter_mut().enumerate() {
+            *v = f64::from(u8::from((step * 7 + i * 3) % 11 < 2));
+        }
+        bound.evaluate_from_every_phase(&values, &mut out).unwrap();
+        let outcome = bound.step(&values).unwrap();
+        if outcome.termination.is_some() {
+            bound.reset();
+            bound.set_phase(step % 3).unwrap();
+            episodes += 1;
+        }
+    }
+    WATCHED.with(|w| w.set(false));
+    let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    assert!(episodes > 50, "{episodes} episodes");
     assert_eq!(allocations, 0, "allocations during 5000 steps");
 }

@@ -8,5 +8,7 @@ mod machine;
 mod malformed;
 #[path = "suite/props.rs"]
 mod props;
+#[path = "suite/reference.rs"]
+mod reference;
 #[path = "suite/traces.rs"]
 mod traces;

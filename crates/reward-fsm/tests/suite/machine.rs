@@ -221,3 +221,166 @@ fn an_overflowing_reward_is_an_error_naming_the_term_and_ends_the_episode() {
     bound.reset();
     assert_eq!(bound.step(&[1.0]).unwrap().reward, 2.0);
 }
+
+#[test]
+fn the_graph_lists_phases_rules_guards_and_terminals() {
+    use reward_fsm::{RuleKind, TerminalKind};
+    let machine = seed002();
+    let graph = machine.graph();
+    assert_eq!(graph.initial, 0);
+    let phases: Vec<&str> = graph.phases.iter().map(|p| p.name).collect();
+    assert_eq!(phases, ["centre", "approach", "carry", "deliver"]);
+    let carry = &graph.phases[2];
+    assert_eq!(carry.on_enter, 1.0);
+    assert_eq!(
+        carry.terms,
+        [("holding", 0.1), ("curving", -0.1), ("collision", -1.0)]
+    );
+    assert!(!carry.has_potential && graph.phases[3].has_potential);
+    assert_eq!(carry.automatic_potential, None);
+    // Rules checked from carry, fallbacks first.
+    let names: Vec<&str> = carry.rules.iter().map(|&r| graph.rules[r].name).collect();
+    assert_eq!(names, ["object_lost", "goal_seen"]);
+    let lost = &graph.rules[carry.rules[0]];
+    assert_eq!(
+        (lost.kind, lost.from, lost.to, lost.dwell, lost.bonus, lost.guard),
+        (RuleKind::Fallback, &[2, 3][..], 0, 2, 0.0, "!block_in_pusher")
+    );
+    let grabbed = &graph.rules[graph.phases[1].rules[0]];
+    assert_eq!(
+        (
+            grabbed.name,
+            grabbed.kind,
+            grabbed.to,
+            grabbed.bonus,
+            grabbed.guard
+        ),
+        (
+            "grabbed",
+            RuleKind::Transition,
+            2,
+            0.5,
+            "red_bottom && block_in_pusher"
+        )
+    );
+    // Terminals per phase: the time limit everywhere, "delivered" only in deliver, checked first there.
+    let per_phase: Vec<Vec<&str>> = graph
+        .phases
+        .iter()
+        .map(|p| p.terminals.iter().map(|&t| graph.terminals[t].name).collect())
+        .collect();
+    assert_eq!(
+        per_phase,
+        [
+            vec!["time_limit"],
+            vec!["time_limit"],
+            vec!["time_limit"],
+            vec!["delivered", "time_limit"]
+        ]
+    );
+    let delivered = &graph.terminals[0];
+    assert_eq!(
+        (
+            delivered.kind,
+            delivered.guard,
+            delivered.reward,
+            delivered.phases
+        ),
+        (TerminalKind::Terminated, "delivered", 10.0, &[3][..])
+    );
+    assert!(graph.terminals[1].phases.is_empty());
+}
+
+#[test]
+fn set_phase_starts_an_episode_in_a_given_phase() {
+    use reward_fsm::StepError;
+    let machine = seed002();
+    let mut bound = machine.bind(&ENV_SIGNALS, 0.9).unwrap();
+    let mut values = vec![0.0; ENV_SIGNALS.len()];
+    let at = |name: &str| ENV_SIGNALS.iter().position(|n| *n == name).unwrap();
+    values[at("target_distance")] = 2.0;
+    values[at("block_in_pusher")] = 1.0;
+    values[at("green_center")] = 10.0;
+    bound.reset_with(&values).unwrap();
+    // Into deliver: Phi(current) becomes its potential on the reset signals, -2.
+    bound.set_phase(machine.phase_index("deliver").unwrap()).unwrap();
+    assert_eq!(bound.phase_name(), "deliver");
+    values[at("target_distance")] = 1.5;
+    let outcome = bound.step(&values).unwrap();
+    // goal_visible 0.01 * 10 + holding 0.1; shaping 0.9 * -1.5 - (-2) = 0.65; no on_enter paid.
+    assert_eq!(outcome.phase, 3);
+    assert!(
+        (outcome.reward - (0.1 + 0.1 + 0.65)).abs() < 1e-12,
+        "{}",
+        outcome.reward
+    );
+    assert_eq!(outcome.bonus, 0.0);
+    assert_eq!(
+        bound.set_phase(4),
+        Err(StepError::NoSuchPhase { phase: 4, phases: 4 })
+    );
+    values[at("delivered")] = 1.0;
+    assert!(bound.step(&values).unwrap().terminated());
+    assert!(matches!(bound.set_phase(0), Err(StepError::EpisodeOver { .. })));
+}
+
+#[test]
+fn counterfactual_outcomes_name_the_rule_and_terminal_and_split_the_reward() {
+    use reward_fsm::Counterfactual;
+    let machine = seed002();
+    let mut bound = machine.bind(&ENV_SIGNALS, 0.9).unwrap();
+    let mut values = vec![0.0; ENV_SIGNALS.len()];
+    let at = |name: &str| ENV_SIGNALS.iter().position(|n| *n == name).unwrap();
+    bound.reset_with(&values).unwrap();
+    values[at("red_bottom")] = 1.0;
+    values[at("block_in_pusher")] = 1.0;
+    values[at("green_center")] = 20.0;
+    values[at("delivered")] = 1.0;
+    values[at("collided")] = 1.0;
+    let mut out = vec![Counterfactual::default(); 4];
+    bound.evaluate_from_every_phase(&values, &mut out).unwrap();
+    let terms = machine.term_names();
+    let term = |name: &str| terms.iter().position(|n| n == name).unwrap();
+    // From approach: forward 0, closer 0, collision -1; "grabbed" fires: bonus 0.5 + carry's on_enter 1.
+    let approach = bound.counterfactual(1).unwrap();
+    assert_eq!(
+        approach.transition.map(|t| (t.name, t.from, t.to)),
+        Some(("grabbed", 1, 2))
+    );
+    assert_eq!(approach.terms[term("collision")], -1.0);
+    assert_eq!(approach.bonus, 1.5);
+    assert!((approach.reward - 0.5).abs() < 1e-12);
+    assert_eq!(
+        out[1].rule,
+        Some(machine.rule_names().position(|r| r == "grabbed").unwrap())
+    );
+    // From deliver: the "delivered" terminal, reward 10; Phi(next) = 0 after termination, Phi(current)
+    // -target_distance on the reset signals = 0.
+    let deliver = bound.counterfactual(3).unwrap();
+    assert_eq!(deliver.termination.map(|t| t.reason), Some("delivered"));
+    assert!(deliver.terminated() && !deliver.truncated());
+    assert_eq!(deliver.transition, None);
+    assert!((deliver.terms[term("goal_visible")] - 0.2).abs() < 1e-12);
+    assert_eq!(deliver.terms[term("holding")], 0.1);
+    assert_eq!(deliver.terminal_reward, 10.0);
+    assert!((deliver.reward - (0.2 + 0.1 - 1.0 + 10.0)).abs() < 1e-12);
+    let sum: f64 = deliver.terms.iter().sum();
+    assert!(
+        (deliver.reward - (sum + deliver.bonus + deliver.terminal_reward + deliver.shaping)).abs() < 1e-12
+    );
+    // The current phase's counterfactual is what step gives.
+    let centre = bound.counterfactual(0).unwrap().reward;
+    assert_eq!(bound.step(&values).unwrap().reward, centre);
+    assert!(bound.counterfactual(4).is_err());
+}
+
+#[test]
+fn the_one_hot_phase_in_f64_like_the_rewards() {
+    let machine = seed002();
+    let bound = machine.bind(&ENV_SIGNALS, 0.9).unwrap();
+    let mut one_hot = [9.0f64; 4];
+    bound.phase_one_hot(&mut one_hot).unwrap();
+    assert_eq!(one_hot, [1.0, 0.0, 0.0, 0.0]);
+    let mut wrong = [0.0f64; 3];
+    assert!(bound.phase_one_hot(&mut wrong).is_err());
+}
