@@ -52,6 +52,37 @@ enum Command {
         /// The machine file.
         file: PathBuf,
     },
+    /// Print a reward machine in the reference implementation's text format (`.txt`: initial state,
+    /// terminal states, `(u1, u2, 'dnf', ConstantRewardFunction(r))` lines) as the equivalent RON.
+    ImportRm {
+        /// The `.txt` machine.
+        file: PathBuf,
+        /// Where the reference's code and comments disagree: `reference` (what its code does) or
+        /// `as-commented` (what its comments say).
+        #[arg(long, value_enum, default_value_t = SemanticsArg::Reference)]
+        semantics: SemanticsArg,
+        /// Add `shaping: Automatic(gamma: G)`: potentials by value iteration with this discount.
+        #[arg(long, value_name = "G")]
+        automatic_shaping: Option<f64>,
+    },
+    /// Step a reward machine (RON or `.txt`) through a CSV of recorded signals (header = signal names,
+    /// one row per step) and write the trace as CSV: phases, reward, each term's reward, what fired.
+    Trace {
+        /// The machine file.
+        machine: PathBuf,
+        /// The signals, one row per step.
+        signals: PathBuf,
+        /// Write the trace here instead of to standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Start a new episode on each row where this column is true (non-zero). An episode also starts
+        /// after a row that ended one.
+        #[arg(long, value_name = "COLUMN")]
+        reset_on: Option<String>,
+        /// The discount used for shaping.
+        #[arg(long, default_value_t = 0.99)]
+        gamma: f64,
+    },
     /// Measure a crate's hot paths; prints one `name value unit` line per figure (medians).
     Bench {
         /// Which crate to measure.
@@ -154,6 +185,12 @@ struct TrainArgs {
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
+enum SemanticsArg {
+    Reference,
+    AsCommented,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
 enum BenchTarget {
     Fsm,
     Sim,
@@ -192,6 +229,37 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{}", report.summary);
         }
         Command::Dot { file } => print!("{}", robobo_lab::machine_cli::dot(&file)?),
+        Command::ImportRm {
+            file,
+            semantics,
+            automatic_shaping,
+        } => {
+            let options = reward_fsm::ImportOptions {
+                semantics: match semantics {
+                    SemanticsArg::Reference => reward_fsm::Semantics::Reference,
+                    SemanticsArg::AsCommented => reward_fsm::Semantics::AsCommented,
+                },
+                automatic_shaping,
+            };
+            print!("{}", robobo_lab::machine_cli::import_rm(&file, &options)?);
+        }
+        Command::Trace {
+            machine,
+            signals,
+            out,
+            reset_on,
+            gamma,
+        } => {
+            let options = robobo_lab::machine_cli::TraceOptions { reset_on, gamma };
+            let csv = robobo_lab::machine_cli::trace(&machine, &signals, &options)?;
+            match out {
+                Some(path) => robobo_lab::report::write_atomic(&path, &csv)?,
+                None => {
+                    use std::io::Write as _;
+                    std::io::stdout().write_all(&csv)?;
+                }
+            }
+        }
         Command::Bench { target, runs } => {
             let figures = match target {
                 BenchTarget::Fsm => robobo_lab::bench::fsm::run(runs)?,

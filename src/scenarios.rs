@@ -57,10 +57,13 @@ impl Scenarios {
         &self.root
     }
 
-    /// The file that `name_or_path` means: a path ending in `.ron` as it is (it must exist), otherwise
+    /// The file that `name_or_path` means: a path ending in `.ron` (or, for a reward machine, `.txt`: the
+    /// reference implementation's format) as it is (it must exist), otherwise
     /// `<root>/<kind folder>/<name>.ron`. An unknown name is an error listing the known ones.
     pub fn resolve(&self, kind: Kind, name_or_path: &str) -> Result<PathBuf> {
-        if name_or_path.ends_with(".ron") {
+        // A reward machine may also be a file in the reference implementation's text format.
+        let reference_machine = kind == Kind::Reward && name_or_path.ends_with(".txt");
+        if name_or_path.ends_with(".ron") || reference_machine {
             let path = PathBuf::from(name_or_path);
             return if path.is_file() {
                 Ok(path)
@@ -105,4 +108,25 @@ pub fn stem(path: &Path) -> String {
         .and_then(|s| s.to_str())
         .unwrap_or("unnamed")
         .to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_reward_machine_may_be_a_reference_txt_file() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let scenarios = Scenarios::new(root.join("scenarios"));
+        let txt = root.join("crates/reward-fsm/tests/reference/office/t1.txt");
+        let txt = txt.to_str().unwrap();
+        let path = scenarios.resolve(Kind::Reward, txt).unwrap();
+        let machine = reward_fsm::Machine::from_path(&path).unwrap();
+        assert_eq!(machine.phase_names().collect::<Vec<_>>(), ["u0", "u1"]);
+        // Only reward machines have a second format: a task named by a .txt path is a name.
+        assert!(matches!(
+            scenarios.resolve(Kind::Task, txt),
+            Err(Error::UnknownName { .. })
+        ));
+    }
 }

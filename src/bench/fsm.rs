@@ -16,6 +16,10 @@ use super::{Figure, median, median_of, seconds};
 
 /// Seed 002's four-phase machine, the crate's test copy.
 const SEED002: &str = include_str!("../../crates/reward-fsm/tests/machines/seed002.ron");
+/// Reference-format machines (the crate's test copies): the office world's task 3, and the water world's
+/// task 7, the longest file of the three worlds (81 lines).
+const OFFICE_T3: &str = include_str!("../../crates/reward-fsm/tests/reference/office/t3.txt");
+const WATER_T7: &str = include_str!("../../crates/reward-fsm/tests/reference/water/t7.txt");
 
 /// Steps in the pregenerated trajectory (cycled through).
 const TRAJECTORY: usize = 4096;
@@ -38,16 +42,38 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         }) / f64::from(reps)
     });
     figures.push(Figure::new("fsm seed002_load", load_us, "us"));
+    for (name, text) in [("office_t3", OFFICE_T3), ("water_t7", WATER_T7)] {
+        let origin = format!("{name}.txt");
+        let options = reward_fsm::ImportOptions::default();
+        Machine::from_reference_str(text, &origin, &options)?;
+        let import_us = median_of(runs, || {
+            let reps = 200;
+            1e6 * seconds(|| {
+                for _ in 0..reps {
+                    black_box(Machine::from_reference_str(black_box(text), &origin, &options).ok());
+                }
+            }) / f64::from(reps)
+        });
+        figures.push(Figure::new(format!("fsm {name}_import"), import_us, "us"));
+    }
 
     let mut push = |name: &str, (cpu, wall): (f64, f64)| {
         figures.push(Figure::new(format!("fsm {name}"), cpu, "ns/step"));
         figures.push(Figure::new(format!("fsm {name}_wall"), wall, "ns/step"));
     };
     let mut bound = seed002.bind(&names, 0.99)?;
-    push("seed002_step", ns_per_step(runs, &mut bound, &trajectory, false)?);
+    let step = ns_per_step(runs, &mut bound, &trajectory, false)?;
+    let with_counterfactuals = ns_per_step(runs, &mut bound, &trajectory, true)?;
+    push("seed002_step", step);
+    push("seed002_step_and_counterfactuals", with_counterfactuals);
+    // The counterfactual evaluation alone, per phase evaluated (the difference of the two medians).
+    let phases = bound.num_phases() as f64;
     push(
-        "seed002_step_and_counterfactuals",
-        ns_per_step(runs, &mut bound, &trajectory, true)?,
+        "seed002_counterfactual_per_phase",
+        (
+            (with_counterfactuals.0 - step.0) / phases,
+            (with_counterfactuals.1 - step.1) / phases,
+        ),
     );
 
     let shipped = Path::new("scenarios/rewards/state_machine.ron");

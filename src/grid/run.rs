@@ -77,7 +77,7 @@ pub fn validate(preset: Preset, scenarios: &Scenarios) -> Result<Validated> {
         }
         let path = scenarios.resolve(Kind::Reward, &variant.machine)?;
         let machine = load(&path, |text, origin| {
-            Machine::from_ron_str(text, origin).map_err(|source| Error::Machine {
+            Machine::from_source(text, origin).map_err(|source| Error::Machine {
                 context: format!("reward {:?}", variant.machine),
                 cause: source,
             })
@@ -381,7 +381,7 @@ pub fn load_trained(dir: &Path) -> Result<TrainedRun> {
         context: path.display().to_string(),
         cause: source,
     })?;
-    let machine = Machine::from_ron_str(&config.machine_text, &config.machine_file).map_err(|source| {
+    let machine = Machine::from_source(&config.machine_text, &config.machine_file).map_err(|source| {
         Error::Machine {
             context: path.display().to_string(),
             cause: source,
