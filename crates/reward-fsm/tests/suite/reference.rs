@@ -721,3 +721,66 @@ fn files_that_are_not_utf8_get_located_errors_in_both_formats() {
     }
     fs::remove_dir_all(&tmp).unwrap();
 }
+
+/// Two lines for the same pair of states, and lines into two different terminal states: the reference's
+/// dictionaries keep one transition per (state, next state), every terminal state being next state -1.
+const DUPLICATES: &str = "0
+[3, 4]
+(0,1,'a',ConstantRewardFunction(1))
+(0,3,'b',ConstantRewardFunction(5))
+(0,1,'c',ConstantRewardFunction(2))
+(0,4,'d',ConstantRewardFunction(7))
+(1,1,'True',ConstantRewardFunction(0))";
+
+#[test]
+fn duplicate_pairs_and_several_terminal_states_under_both_semantics() {
+    let options = |semantics| ImportOptions {
+        semantics,
+        automatic_shaping: None,
+    };
+    let reference =
+        Machine::from_reference_str(DUPLICATES, "dup.txt", &options(Semantics::Reference)).unwrap();
+    let commented =
+        Machine::from_reference_str(DUPLICATES, "dup.txt", &options(Semantics::AsCommented)).unwrap();
+    // Each walk starts a new episode: u0 -> (something) ends or reaches u1, whose self-loop always holds.
+    let first_step = |machine: &Machine, props: &str| {
+        let names: Vec<&str> = machine.signal_names().collect();
+        let mut bound = machine.bind(&names, 0.9).unwrap();
+        let outcome = bound.step(&values(machine, props)).unwrap();
+        let fired = match (outcome.termination, outcome.transition) {
+            (Some(t), _) => t.reason.to_string(),
+            (None, Some(t)) => t.name.to_string(),
+            (None, None) => "-".to_string(),
+        };
+        (fired, outcome.reward)
+    };
+    // Reference: u0 keeps {1: 'c' reward 2, -1: 'd' reward 7}, in that order; `a` and `b` are gone, and
+    // falling off pays the terminal entry's 7.
+    let cases = [
+        ("a", ("u0_no_match", 7.0), ("u0_to_u1", 1.0)),
+        ("b", ("u0_no_match", 7.0), ("u0_to_u3", 5.0)),
+        ("c", ("u0_to_u1", 2.0), ("u0_to_u1_2", 2.0)),
+        ("d", ("u0_to_u3", 7.0), ("u0_to_u4", 7.0)),
+        ("cd", ("u0_to_u1", 2.0), ("u0_to_u1_2", 2.0)),
+        ("ab", ("u0_no_match", 7.0), ("u0_to_u1", 1.0)),
+        ("", ("u0_no_match", 7.0), ("u0_no_match", 0.0)),
+    ];
+    for (props, by_code, by_comments) in cases {
+        let (name, reward) = by_code;
+        assert_eq!(
+            first_step(&reference, props),
+            (name.to_string(), reward),
+            "reference {props:?}"
+        );
+        let (name, reward) = by_comments;
+        assert_eq!(
+            first_step(&commented, props),
+            (name.to_string(), reward),
+            "commented {props:?}"
+        );
+    }
+    // The independent model agrees with the reference semantics.
+    let model = ReferenceModel::parse(DUPLICATES);
+    let walk = ["a", "c", "x", "b", "d", "cd", ""];
+    assert_eq!(run(&reference, &walk), model.run(&walk));
+}
