@@ -57,19 +57,24 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         figures.push(Figure::new(format!("fsm {name}_import"), import_us, "us"));
     }
 
-    let mut push = |name: &str, (cpu, wall): (f64, f64)| {
-        figures.push(Figure::new(format!("fsm {name}"), cpu, "ns/step"));
-        figures.push(Figure::new(format!("fsm {name}_wall"), wall, "ns/step"));
+    let mut push = |name: &str, unit: &str, (cpu, wall): (f64, f64)| {
+        figures.push(Figure::new(format!("fsm {name}"), cpu, unit));
+        figures.push(Figure::new(format!("fsm {name}_wall"), wall, unit));
     };
     let mut bound = seed002.bind(&names, 0.99)?;
     let step = ns_per_step(runs, &mut bound, &trajectory, false)?;
     let with_counterfactuals = ns_per_step(runs, &mut bound, &trajectory, true)?;
-    push("seed002_step", step);
-    push("seed002_step_and_counterfactuals", with_counterfactuals);
+    push("seed002_step", "ns/step", step);
+    push(
+        "seed002_step_and_counterfactuals",
+        "ns/step",
+        with_counterfactuals,
+    );
     // The counterfactual evaluation alone, per phase evaluated (the difference of the two medians).
     let phases = bound.num_phases() as f64;
     push(
         "seed002_counterfactual_per_phase",
+        "ns/phase",
         (
             (with_counterfactuals.0 - step.0) / phases,
             (with_counterfactuals.1 - step.1) / phases,
@@ -82,6 +87,7 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         let mut bound = machine.bind(&names, 0.99)?;
         push(
             "state_machine_step",
+            "ns/step",
             ns_per_step(runs, &mut bound, &trajectory, false)?,
         );
     }
