@@ -98,11 +98,15 @@ impl ShapedTask {
         &self,
         config: &agent::DqnConfig,
     ) -> Result<Option<(usize, usize, usize)>, agent::Error> {
+        let actions = agent::Environment::num_actions(self);
         if config.conv_layers.is_empty() && config.lstm.is_none() {
-            return Ok(None);
+            return agent::check_size(self.observation.len(), None, actions, config).map(|()| None);
         }
         match self.image {
-            Some(image) => config.check_image(image).map(|()| Some(image)),
+            Some(image) => {
+                config.check_image(image)?;
+                agent::check_size(self.observation.len(), Some(image), actions, config).map(|()| Some(image))
+            }
             None => Err(agent::ErrorKind::InvalidConfig {
                 field: if config.conv_layers.is_empty() {
                     "lstm"

@@ -166,8 +166,9 @@ fn fuzz(kind: &str, files: &[PathBuf], use_file: fn(&Path) -> Outcome) {
         match receive.recv_timeout(TIME_BOUND) {
             Ok(Outcome::Valid) => valid += 1,
             Ok(Outcome::Refused(message)) => {
+                // README: every error names file:line:column, or (an unknown name) lists the valid names.
                 assert!(
-                    is_located(&message, &path),
+                    is_located(&message, &path) || message.contains("(known: "),
                     "{}\nrefused without a file:line:column position: {message}",
                     describe()
                 );
@@ -247,26 +248,38 @@ fn use_agent(path: &Path) -> Outcome {
         Err(e) => return Outcome::Refused(e.to_string()),
         Ok(config) => config,
     };
-    // The agent `train` would build: for convolutions or an LSTM on seed 001's pixel task, else on
-    // collect's features, through the runner's own check and constructor.
+    // What `grid`/`train` do next: validate a grid of one cell naming this file (for convolutions or an
+    // LSTM on seed 001's pixel task, else on collect's features), then build the agent.
     let pixels = !(config.conv_layers.is_empty() && config.lstm.is_none());
     let (task, machine) = if pixels {
         ("touch_any_pixels", "seed001/touch_any")
     } else {
         ("collect", "observation")
     };
+    let preset = path.with_file_name("one_cell.ron");
+    std::fs::write(
+        &preset,
+        format!(
+            "(tasks: [{task:?}], rewards: [(machine: {machine:?})], seeds: 1, agent: {:?}, \
+             episodes: {{{task:?}: 1}}, eval_episodes: 1)",
+            path.display().to_string()
+        ),
+    )
+    .unwrap();
+    let scenarios = Scenarios::new(scenarios_root());
+    if let Err(e) = robobo_lab::grid::validate(Preset::load(&preset).unwrap(), &scenarios) {
+        return Outcome::Refused(e.to_string());
+    }
     let root = scenarios_root();
     let task = robobo_sim::Task::from_path(root.join(format!("tasks/{task}.ron"))).unwrap();
     let machine = reward_fsm::Machine::from_path(root.join(format!("rewards/{machine}.ron"))).unwrap();
     let env = robobo_lab::shaped_task::ShapedTask::new(&task, &machine, config.gamma, false).unwrap();
-    match env.new_agent(&config, 0, &path.display().to_string()) {
-        Err(e) => Outcome::Refused(e.to_string()),
-        Ok(mut dqn) => {
-            let observation = vec![0.5f32; dqn.observation_len()];
-            dqn.act_greedy(&observation).unwrap();
-            Outcome::Valid
-        }
-    }
+    let mut dqn = env
+        .new_agent(&config, 0, "fuzz")
+        .expect("an agent that passed validation builds");
+    let observation = vec![0.5f32; dqn.observation_len()];
+    dqn.act_greedy(&observation).unwrap();
+    Outcome::Valid
 }
 
 fn use_machine(path: &Path) -> Outcome {
@@ -346,24 +359,28 @@ fn a_task_whose_counts_overflow_u32_is_refused_at_once() {
     let text = std::fs::read_to_string(scenarios_root().join("tasks/collect.ron"))
         .unwrap()
         .replace(
-            "food: Some((count: 7,",
+            "obstacles: None,",
             "obstacles: Some((count: 4294967295, min_size: 0.1, max_size: 0.17, height: 0.15, \
-             clear_radius: 0.35)),\n    food: Some((count: 3,",
-        );
+             clear_radius: 0.35)),",
+        )
+        .replace("food: Some((count: 7,", "food: Some((count: 3,");
     assert!(text.contains("4294967295"));
     let started = std::time::Instant::now();
     let error = robobo_sim::Task::from_ron_str(&text, "overflow.ron").unwrap_err();
     assert!(started.elapsed() < Duration::from_secs(1));
-    let line = text
+    // Located at the food's `count` key.
+    let (line, food) = text
         .lines()
-        .position(|l| l.contains("food: Some((count: 3,"))
-        .unwrap()
-        + 1;
+        .enumerate()
+        .find(|(_, l)| l.contains("food: Some((count: 3,"))
+        .unwrap();
+    let column = food.find("count").unwrap() + 1;
     assert_eq!(
         error.to_string(),
         format!(
-            "overflow.ron:{line}:5: field `food.count`: 4294967298 obstacles and food do not fit: the arena \
-             has 26 free placement cells (0.25 m each, a few kept free for the block and target)"
+            "overflow.ron:{}:{column}: field `food.count`: 4294967298 obstacles and food do not fit: the \
+             arena has 46 free placement cells (0.25 m each, a few kept free for the block and target)",
+            line + 1
         )
     );
 }

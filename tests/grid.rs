@@ -443,8 +443,20 @@ fn resume_refuses_a_run_written_by_another_configuration() {
         "longer",
         &one.replace(r#""avoid": 2"#, r#""avoid": 3"#),
     );
+    // The slice's manifest (`slice.json`) refuses another preset first ...
+    let by_manifest = grid(&longer);
+    let stderr = String::from_utf8_lossy(&by_manifest.stderr);
+    assert_eq!(by_manifest.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("slice.json belongs to another grid or code version"),
+        "{stderr}"
+    );
+    // ... and without a manifest (a grid written before manifests existed) each run's config.ron does.
+    std::fs::remove_file(out.join("slice.json")).unwrap();
     refused(grid(&longer), "changed preset");
-    // An emptied config.ron is not this run's configuration either.
+    // An emptied config.ron is not this run's configuration either. (The refused resume above wrote
+    // its own manifest before refusing; remove it again.)
+    std::fs::remove_file(out.join("slice.json")).unwrap();
     std::fs::write(&config, "").unwrap();
     refused(grid(&same), "empty config.ron");
 }

@@ -7,6 +7,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// The most seeds a preset may run per cell.
+pub const MAX_SEEDS: u64 = 10_000;
+/// The most training (per task) or evaluation episodes a preset may ask for per run.
+pub const MAX_EPISODES: u32 = 1_000_000;
+
 /// A grid preset as written in its RON file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -107,6 +112,35 @@ impl Preset {
         }
         if file.seeds == 0 {
             return Err(invalid("seeds", "must be at least 1".into()));
+        }
+        // A grid's work is bounded by its declared sizes: at most MAX_SEEDS seeds from a first seed that
+        // leaves room for them, MAX_EPISODES training and evaluation episodes per run.
+        if file.seeds > MAX_SEEDS {
+            return Err(invalid(
+                "seeds",
+                format!("must be at most {MAX_SEEDS} (got {})", file.seeds),
+            ));
+        }
+        if file.first_seed.checked_add(file.seeds).is_none() {
+            return Err(invalid(
+                "first_seed",
+                format!(
+                    "first_seed + seeds must fit in 64 bits (got {} + {})",
+                    file.first_seed, file.seeds
+                ),
+            ));
+        }
+        if file.eval_episodes > MAX_EPISODES {
+            return Err(invalid(
+                "eval_episodes",
+                format!("must be at most {MAX_EPISODES} (got {})", file.eval_episodes),
+            ));
+        }
+        if let Some((task, n)) = file.episodes.iter().find(|(_, n)| **n > MAX_EPISODES) {
+            return Err(invalid(
+                "episodes",
+                format!("task {task:?} has {n} episodes, more than {MAX_EPISODES}"),
+            ));
         }
         if file.eval_episodes == 0 {
             return Err(invalid("eval_episodes", "must be at least 1".into()));

@@ -31,12 +31,36 @@ use super::error::ReportError;
 /// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ReportError> {
     // A dropped, uncommitted `AtomicWriteFile` removes its temporary file.
-    let mut file = AtomicWriteFile::open(path)
-        .map_err(|e| ReportError::io(path, "create the temporary file", e))?;
+    let mut file =
+        AtomicWriteFile::open(path).map_err(|e| ReportError::io(path, "create the temporary file", e))?;
     file.write_all(contents)
         .map_err(|e| ReportError::io(path, "write the temporary file", e))?;
-    file.commit()
-        .map_err(|e| ReportError::io(path, "sync and rename the temporary file into place", e))
+    commit(file, path)
+}
+
+/// Commits `file` over `path`. `atomic-write-file` keeps its temporary file when the final rename fails
+/// (it marks the file finished before renaming), so on failure the temporaries of `path` are removed
+/// here: a failed write leaves nothing behind. (A concurrent writer of the same path may lose its
+/// temporary too; its own commit then fails with an error, never a torn file.)
+fn commit(file: AtomicWriteFile, path: &Path) -> Result<(), ReportError> {
+    file.commit().map_err(|e| {
+        if let (Some(dir), Some(name)) = (path.parent(), path.file_name()) {
+            let dir = if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            };
+            let prefix = format!(".{}.", name.to_string_lossy());
+            for entry in fs::read_dir(dir).into_iter().flatten().flatten() {
+                let entry_name = entry.file_name();
+                if is_temporary(&entry_name) && entry_name.to_string_lossy().starts_with(&prefix) {
+                    // Best effort: the rename's error is the one to report.
+                    let _ = fs::remove_file(entry.path());
+                }
+            }
+        }
+        ReportError::io(path, "sync and rename the temporary file into place", e)
+    })
 }
 
 /// Copies the file `from` to `to` atomically, as [`write_atomic`] writes: the bytes are streamed into a
@@ -51,8 +75,7 @@ pub fn copy_atomic(from: &Path, to: &Path) -> Result<(), ReportError> {
         AtomicWriteFile::open(to).map_err(|e| ReportError::io(to, "create the temporary file", e))?;
     std::io::copy(&mut source, &mut file)
         .map_err(|e| ReportError::io(to, "copy into the temporary file", e))?;
-    file.commit()
-        .map_err(|e| ReportError::io(to, "sync and rename the temporary file into place", e))
+    commit(file, to)
 }
 
 /// Removes the temporary files that an atomic write killed before its rename left in `dir` (hidden
@@ -105,8 +128,8 @@ pub(crate) fn create_dir(dir: &Path) -> Result<(), ReportError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::PathBuf;
     use crate::report::ReportErrorKind;
+    use std::path::PathBuf;
 
     fn scratch(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("robobo-atomic-{name}-{}", std::process::id()));
@@ -187,7 +210,10 @@ mod tests {
         fs::write(dir.join(".keep"), b"k").unwrap();
         fs::write(dir.join(".keep.toolongname"), b"k").unwrap();
         assert_eq!(remove_temporaries(&dir).unwrap(), 1);
-        assert_eq!(entries(&dir), [".keep", ".keep.toolongname", "copy.bin", "weights.bin"]);
+        assert_eq!(
+            entries(&dir),
+            [".keep", ".keep.toolongname", "copy.bin", "weights.bin"]
+        );
         assert_eq!(remove_temporaries(&dir.join("absent")).unwrap(), 0);
         let err = copy_atomic(&dir.join("absent.bin"), &to).unwrap_err();
         assert!(

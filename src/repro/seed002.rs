@@ -158,7 +158,10 @@ pub fn tables(from: &[PathBuf]) -> Result<Seed002Tables, ReproError> {
                 dir.display()
             )));
         }
-        let mut cells: Vec<(String, String)> = results.iter().map(|r| (r.task.clone(), r.reward.clone())).collect();
+        let mut cells: Vec<(String, String)> = results
+            .iter()
+            .map(|r| (r.task.clone(), r.reward.clone()))
+            .collect();
         cells.dedup();
         cells.sort();
         cells.dedup();
@@ -167,7 +170,10 @@ pub fn tables(from: &[PathBuf]) -> Result<Seed002Tables, ReproError> {
                 .iter()
                 .filter(|r| r.task == task && r.reward == reward)
                 .collect();
-            let stats: Vec<CurveStats> = runs.iter().filter_map(|r| curve_stats(&r.training_metric)).collect();
+            let stats: Vec<CurveStats> = runs
+                .iter()
+                .filter_map(|r| curve_stats(&r.training_metric))
+                .collect();
             let med = |f: fn(&CurveStats) -> f64| median_of(stats.iter().map(f).collect());
             if !stats.is_empty() {
                 tables.curves.push(CurveRow {
@@ -205,7 +211,11 @@ pub fn tables(from: &[PathBuf]) -> Result<Seed002Tables, ReproError> {
                 reward,
                 metric: runs[0].metric.clone(),
                 mean: super::stats::mean(&values),
-                values: values.iter().map(|v| format!("{v:.2}")).collect::<Vec<_>>().join(" "),
+                values: values
+                    .iter()
+                    .map(|v| format!("{v:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(" "),
             });
         }
     }
@@ -268,7 +278,10 @@ pub fn markdown(tables: &Seed002Tables) -> String {
          (peak), the standard deviation over the last 100 training episodes (oscillation), and the mean of \
          the last 100.\n\n",
     );
-    super::table_head(&mut md, "grid | task | reward | seeds | peak | oscillation | last 100");
+    super::table_head(
+        &mut md,
+        "grid | task | reward | seeds | peak | oscillation | last 100",
+    );
     for r in &tables.curves {
         let _ = writeln!(
             md,
@@ -280,7 +293,10 @@ pub fn markdown(tables: &Seed002Tables) -> String {
         "\nTraining loss (Huber), median over seeds of the mean loss over the 10 episodes up to episode \
          50, 100 and 200:\n\n",
     );
-    super::table_head(&mut md, "grid | task | reward | seeds | loss @50 | loss @100 | loss @200");
+    super::table_head(
+        &mut md,
+        "grid | task | reward | seeds | loss @50 | loss @100 | loss @200",
+    );
     for r in &tables.losses {
         let _ = writeln!(
             md,

@@ -77,8 +77,8 @@ impl Dqn {
             }
         }
         let weights = dir.join(WEIGHTS_FILE);
-        let bytes = safetensors::serialize(&tensors, None)
-            .map_err(|e| checkpoint_error(&weights, e.to_string()))?;
+        let bytes =
+            safetensors::serialize(&tensors, None).map_err(|e| checkpoint_error(&weights, e.to_string()))?;
         write_atomic(&weights, &bytes)?;
         let meta = Meta {
             observation_len: self.observation_len(),
@@ -110,7 +110,13 @@ impl Dqn {
             })
         })?;
         meta.config.validate()?;
-        crate::dqn::check_checkpoint_size(&meta_path, meta.observation_len, meta.image, meta.num_actions, &meta.config)?;
+        crate::dqn::check_checkpoint_size(
+            &meta_path,
+            meta.observation_len,
+            meta.image,
+            meta.num_actions,
+            &meta.config,
+        )?;
         let arch = match meta.image {
             Some(image) => Architecture::for_images(
                 image,

@@ -30,11 +30,12 @@ pub(crate) fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
 /// typed by mistake is refused instead of ending the process on a failed allocation.
 pub const MAX_AGENT_VALUES: f64 = 2_147_483_648.0;
 
-/// Refuses an agent whose memory would pass [`MAX_AGENT_VALUES`], before anything is built. Computed in
+/// Refuses an agent whose memory would pass [`MAX_AGENT_VALUES`], before anything is built
+/// ([`Dqn::new`] and [`Dqn::for_images`] call it; a runner calls it to refuse a file before training). Computed in
 /// `f64` from the raw sizes, so that no size, however large, can overflow; it over-approximates what
 /// the network, the learner and the buffer allocate. `image` is `(channels, height, width)` for an agent
 /// on images, else `None` and the observation is `observation_len` flat values.
-fn check_size(
+pub fn check_size(
     observation_len: usize,
     image: Option<(usize, usize, usize)>,
     num_actions: usize,
@@ -49,7 +50,10 @@ fn check_size(
         let (mut c, mut h, mut w) = (if config.lstm.is_some() { 1.0 } else { f(c) }, f(h), f(w));
         for layer in &config.conv_layers {
             let (k, stride) = (f(layer.kernel), f(layer.stride).max(1.0));
-            let (oh, ow) = (((h - k) / stride).floor().max(0.0) + 1.0, ((w - k) / stride).floor().max(0.0) + 1.0);
+            let (oh, ow) = (
+                ((h - k) / stride).floor().max(0.0) + 1.0,
+                ((w - k) / stride).floor().max(0.0) + 1.0,
+            );
             let out = f(layer.channels);
             params += out * c * k * k + out;
             // im2col columns, the output, and their gradients, per image of the batch.

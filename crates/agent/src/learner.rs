@@ -80,7 +80,11 @@ impl Learner {
         }
         for (what, expected, len) in [
             ("batch observations", b * n_obs, batch.observations.len()),
-            ("batch next observations", b * n_obs, batch.next_observations.len()),
+            (
+                "batch next observations",
+                b * n_obs,
+                batch.next_observations.len(),
+            ),
             ("batch rewards", b, batch.rewards.len()),
             ("batch terminated flags", b, batch.terminated.len()),
         ] {

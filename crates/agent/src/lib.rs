@@ -86,7 +86,7 @@ mod tests;
 pub use checkpoint::{META_FILE, WEIGHTS_FILE};
 pub use config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
 pub use conv::ConvLayer;
-pub use dqn::{Dqn, EpisodeReport};
+pub use dqn::{Dqn, EpisodeReport, MAX_AGENT_VALUES, check_size};
 pub use env::{EnvStep, Environment};
 pub use error::{Error, ErrorKind, Location};
 pub use reference::CandleReference;

@@ -704,14 +704,27 @@ fn a_batch_with_short_or_missing_columns_is_refused_and_changes_nothing() {
     let empty = random_batch(&mut rng, 0, 7, 4);
     for (batch, message) in [
         (&short_rewards, "batch rewards: expected length 16, found 15"),
-        (&short_flags, "batch terminated flags: expected length 16, found 3"),
-        (&short_next, "batch next observations: expected length 112, found 105"),
-        (&empty, "batch transitions (at least one): expected length 1, found 0"),
+        (
+            &short_flags,
+            "batch terminated flags: expected length 16, found 3",
+        ),
+        (
+            &short_next,
+            "batch next observations: expected length 112, found 105",
+        ),
+        (
+            &empty,
+            "batch transitions (at least one): expected length 1, found 0",
+        ),
     ] {
         let error = dqn.train_on_batch(batch).unwrap_err();
         assert_eq!(error.to_string(), message);
     }
-    assert_eq!(dqn.parameters(), &before[..], "a refused batch must not move the weights");
+    assert_eq!(
+        dqn.parameters(),
+        &before[..],
+        "a refused batch must not move the weights"
+    );
     // The same batch, whole, trains.
     dqn.train_on_batch(&good).unwrap();
     assert_ne!(dqn.parameters(), &before[..]);
@@ -724,7 +737,10 @@ fn an_agent_too_large_to_allocate_is_refused_before_anything_is_built() {
         ..Default::default()
     };
     let error = Dqn::new(14, 5, &huge_buffer, 0).unwrap_err().to_string();
-    assert!(error.contains("buffer_size") && error.contains("more than the limit"), "{error}");
+    assert!(
+        error.contains("buffer_size") && error.contains("more than the limit"),
+        "{error}"
+    );
     let wide = DqnConfig {
         hidden_sizes: vec![1 << 20, 1 << 20],
         ..Default::default()
@@ -732,7 +748,9 @@ fn an_agent_too_large_to_allocate_is_refused_before_anything_is_built() {
     let error = Dqn::new(14, 5, &wide, 0).unwrap_err().to_string();
     assert!(error.contains("hidden_sizes"), "{error}");
     // Sizes whose products overflow usize are refused, not wrapped or panicked on.
-    let error = Dqn::new(usize::MAX / 2, 5, &DqnConfig::default(), 0).unwrap_err().to_string();
+    let error = Dqn::new(usize::MAX / 2, 5, &DqnConfig::default(), 0)
+        .unwrap_err()
+        .to_string();
     assert!(error.contains("more than the limit"), "{error}");
     let error = Dqn::for_images((usize::MAX, 2, 2), 5, &DqnConfig::default(), 0)
         .unwrap_err()
@@ -744,7 +762,10 @@ fn an_agent_too_large_to_allocate_is_refused_before_anything_is_built() {
         ..Default::default()
     };
     let error = Dqn::new(14, 5, &big_batch, 0).unwrap_err().to_string();
-    assert!(error.contains("buffer_size") || error.contains("batch_size"), "{error}");
+    assert!(
+        error.contains("buffer_size") || error.contains("batch_size"),
+        "{error}"
+    );
     // The shipped sizes stay well inside: the default MLP, and the seed's pixel CNN on 4 x 64 x 64.
     assert!(Dqn::new(14, 5, &DqnConfig::default(), 0).is_ok());
     let cnn = DqnConfig::from_path(concat!(

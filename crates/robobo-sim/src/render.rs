@@ -267,9 +267,7 @@ impl GifRecorder {
         write_atomic(path.as_ref(), |out| {
             // Speed 10 of 1..30: NeuQuant's default trade-off; the palette is small anyway.
             let mut encoder = GifEncoder::new_with_speed(out, 10);
-            encoder
-                .set_repeat(Repeat::Infinite)
-                .map_err(|e| e.to_string())?;
+            encoder.set_repeat(Repeat::Infinite).map_err(|e| e.to_string())?;
             for image in &self.frames {
                 let rgba: RgbaImage = image::DynamicImage::ImageRgb8(image.clone()).into_rgba8();
                 let frame = Frame::from_parts(rgba, 0, 0, Delay::from_numer_denom_ms(self.frame_ms, 1));

@@ -403,12 +403,7 @@ impl Task {
     /// Loads and validates a task file.
     pub fn from_path(path: impl AsRef<Path>) -> Result<Task, SimError> {
         let path = path.as_ref();
-        let source = std::fs::read_to_string(path).map_err(|source| {
-            SimError::new(ErrorKind::Io {
-                path: path.to_path_buf(),
-                source,
-            })
-        })?;
+        let source = SimError::read_source(path)?;
         Task::from_ron_str(&source, &path.display().to_string())
     }
 
@@ -573,8 +568,7 @@ fn check(task: &Task, bad: &dyn Fn(&str, String) -> SimError) -> Result<(), SimE
     let dt = in_range("physics.dt", p.dt, 0.001, 0.1)?;
     let duration = in_range("physics.action_duration", p.action_duration, dt, 5.0)?;
     let substeps = (duration / dt).round();
-    if ((substeps * dt) - duration).abs() > 1e-9 * duration.max(1.0) || f64::from(p.substeps) != substeps
-    {
+    if ((substeps * dt) - duration).abs() > 1e-9 * duration.max(1.0) || f64::from(p.substeps) != substeps {
         return Err(bad(
             "physics.action_duration",
             format!("must be a whole number of physics steps of {dt} s (got {duration})"),
@@ -594,7 +588,12 @@ fn check(task: &Task, bad: &dyn Fn(&str, String) -> SimError) -> Result<(), SimE
 
     if let Some(o) = task.obstacles {
         let min_size = positive("obstacles.min_size", o.min_size)?;
-        in_range("obstacles.max_size", o.max_size, min_size, crate::world::CELL * 0.7)?;
+        in_range(
+            "obstacles.max_size",
+            o.max_size,
+            min_size,
+            crate::world::CELL * 0.7,
+        )?;
         positive("obstacles.height", o.height)?;
         in_range("obstacles.clear_radius", o.clear_radius, 0.2, arena_size / 2.0)?;
     }
@@ -699,10 +698,7 @@ fn check(task: &Task, bad: &dyn Fn(&str, String) -> SimError) -> Result<(), SimE
     if task.actions.is_empty() || task.actions.len() > MAX_ACTIONS {
         return Err(bad(
             "actions",
-            format!(
-                "must list 1..={MAX_ACTIONS} actions (got {})",
-                task.actions.len()
-            ),
+            format!("must list 1..={MAX_ACTIONS} actions (got {})", task.actions.len()),
         ));
     }
     for (i, action) in task.actions.iter().enumerate() {
@@ -806,7 +802,12 @@ mod tests {
         let mut task = collect();
         task.physics.substeps = 7; // 0.3 s is 6 steps of 0.05 s
         let error = refused(&task).to_string();
-        assert!(error.ends_with("field `physics.action_duration`: must be a whole number of physics steps of 0.05 s (got 0.3)"), "{error}");
+        assert!(
+            error.ends_with(
+                "field `physics.action_duration`: must be a whole number of physics steps of 0.05 s (got 0.3)"
+            ),
+            "{error}"
+        );
 
         let mut task = collect();
         task.food.as_mut().unwrap().count = u32::MAX;
@@ -818,10 +819,16 @@ mod tests {
             clear_radius: 0.35,
         });
         let error = refused(&task).to_string();
-        assert!(error.contains("field `food.count`: must be at most 1000 (got 4294967295)"), "{error}");
+        assert!(
+            error.contains("field `food.count`: must be at most 1000 (got 4294967295)"),
+            "{error}"
+        );
         task.food.as_mut().unwrap().count = 3;
         let error = refused(&task).to_string();
-        assert!(error.contains("field `food.count`: 4294967298 obstacles and food do not fit"), "{error}");
+        assert!(
+            error.contains("field `food.count`: 4294967298 obstacles and food do not fit"),
+            "{error}"
+        );
         assert!(crate::Env::new(&collect()).is_ok());
     }
 
@@ -833,12 +840,22 @@ mod tests {
         ))
         .unwrap();
         let cases = [
-            ("time_limit: 300,", "time_limit: 1000001,", "field `time_limit`: must be in 1..=1000000 (got 1000001)"),
-            ("count: 7,", "count: 1001,", "field `food.count`: must be at most 1000 (got 1001)"),
+            (
+                "time_limit: 300,",
+                "time_limit: 1000001,",
+                "field `time_limit`: must be in 1..=1000000 (got 1000001)",
+            ),
+            (
+                "count: 7,",
+                "count: 1001,",
+                "field `food.count`: must be at most 1000 (got 1001)",
+            ),
         ];
         for (from, to, message) in cases {
             assert!(text.contains(from));
-            let error = Task::from_ron_str(&text.replacen(from, to, 1), "t.ron").unwrap_err().to_string();
+            let error = Task::from_ron_str(&text.replacen(from, to, 1), "t.ron")
+                .unwrap_err()
+                .to_string();
             assert!(error.starts_with("t.ron:") && error.ends_with(message), "{error}");
         }
     }
