@@ -59,6 +59,12 @@ pub enum Error {
     /// The report could not be written.
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),
+    /// An output file could not be written.
+    #[error(transparent)]
+    Output(#[from] crate::files::FileError),
+    /// A table could not be serialised as CSV.
+    #[error("writing a CSV table: {0}")]
+    Csv(#[from] csv::Error),
     /// An error of the learner, with the context of the run.
     #[error("{context}: {cause}")]
     Agent {

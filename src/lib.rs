@@ -5,6 +5,7 @@
 
 pub mod bench;
 mod error;
+pub mod files;
 pub mod grid;
 pub mod machine_cli;
 pub mod progress;

@@ -321,7 +321,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let options = robobo_lab::machine_cli::TraceOptions { reset_on, gamma };
             let csv = robobo_lab::machine_cli::trace(&machine, &signals, &options)?;
             match out {
-                Some(path) => robobo_lab::report::write_atomic(&path, &csv)?,
+                Some(path) => robobo_lab::files::write_atomic(&path, &csv)?,
                 None => {
                     use std::io::Write as _;
                     std::io::stdout().write_all(&csv)?;

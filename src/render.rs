@@ -3,13 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
-use agent::Environment;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use std::ops::ControlFlow;
+
+use agent::{Controller, UniformRandom, play_episode};
 use robobo_sim::{Env, GifRecorder, Task};
 
 use crate::error::{Error, Result};
-use crate::grid::{TrainedRun, load_trained};
+use crate::grid::load_trained;
+use crate::shaped_task::ShapedTask;
 
 /// Who chooses the actions.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -52,138 +53,156 @@ pub struct RenderSummary {
     pub primary: (f64, &'static str, &'static str),
 }
 
-/// The one who acts, and the world it acts in.
-enum Actor {
-    Random { env: Box<Env>, rng: Box<ChaCha8Rng> },
-    Trained(Box<TrainedRun>),
+/// The bare simulator as an [`agent::Environment`] (reward 0, no machine): what the random policy plays.
+struct Unshaped(Env);
+
+impl agent::Environment for Unshaped {
+    type Error = robobo_sim::SimError;
+
+    fn observation_len(&self) -> usize {
+        self.0.observation_len()
+    }
+
+    fn num_actions(&self) -> usize {
+        self.0.num_actions()
+    }
+
+    fn reset(&mut self, seed: u64) -> std::result::Result<(), Self::Error> {
+        self.0.reset(seed);
+        Ok(())
+    }
+
+    fn observation(&self) -> &[f32] {
+        self.0.observation()
+    }
+
+    fn step(&mut self, action: usize) -> std::result::Result<agent::EnvStep, Self::Error> {
+        let step = self.0.step(action)?;
+        Ok(agent::EnvStep {
+            reward: 0.0,
+            terminated: step.terminated,
+            truncated: step.truncated,
+        })
+    }
 }
 
-impl Actor {
-    fn new(options: &RenderOptions) -> Result<(Actor, Task)> {
-        match &options.policy {
-            Policy::Random => {
-                let path = options
-                    .task
-                    .as_ref()
-                    .ok_or_else(|| Error::Invalid("a random policy needs a task: give --task".to_string()))?;
-                let sim = |cause| Error::Sim {
-                    context: path.display().to_string(),
-                    cause,
-                };
-                let task = Task::from_path(path).map_err(sim)?;
-                let mut env = Env::new(&task).map_err(sim)?;
-                env.reset(options.seed);
-                let rng = Box::new(ChaCha8Rng::seed_from_u64(options.seed));
-                Ok((
-                    Actor::Random {
-                        env: Box::new(env),
-                        rng,
-                    },
-                    task,
-                ))
-            }
-            Policy::Trained(dir) => {
-                let mut run = load_trained(dir)?;
-                if let Some(path) = &options.task {
-                    let given = Task::from_path(path).map_err(|cause| Error::Sim {
-                        context: path.display().to_string(),
-                        cause,
-                    })?;
-                    if given.name != run.task.name {
-                        return Err(Error::Invalid(format!(
-                            "{} was trained on task {:?}, not {:?}: leave out --task to play its own",
-                            dir.display(),
-                            run.task.name,
-                            given.name
-                        )));
-                    }
-                }
-                run.env
-                    .reset(options.seed)
-                    .map_err(|e| Error::Invalid(format!("{}: {e}", dir.display())))?;
-                let task = run.task.clone();
-                Ok((Actor::Trained(Box::new(run)), task))
-            }
+/// Plays the episode through the one episode loop, drawing a frame after the reset and after every step
+/// into `recorder` (when given) and stopping after `max_steps`.
+fn play<E: agent::Environment>(
+    env: &mut E,
+    controller: &mut dyn Controller,
+    options: &RenderOptions,
+    sim: impl Fn(&E) -> &Env,
+    mut recorder: Option<&mut GifRecorder>,
+) -> std::result::Result<agent::Played, agent::Error> {
+    let mut steps = 0u32;
+    play_episode(env, options.seed, controller, |env| {
+        if let Some(recorder) = recorder.as_deref_mut() {
+            recorder.record(sim(env));
         }
-    }
-
-    fn sim(&self) -> &Env {
-        match self {
-            Actor::Random { env, .. } => env,
-            Actor::Trained(run) => run.env.sim(),
+        steps += 1;
+        if steps > options.max_steps {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
         }
-    }
-
-    /// One step; returns (terminated, done).
-    fn step(&mut self) -> Result<(bool, bool)> {
-        match self {
-            Actor::Random { env, rng } => {
-                let action = rng.random_range(0..env.num_actions());
-                let result = env.step(action).map_err(|cause| Error::Sim {
-                    context: "render".into(),
-                    cause,
-                })?;
-                Ok((result.terminated, result.done()))
-            }
-            Actor::Trained(run) => {
-                let action = run
-                    .dqn
-                    .act_greedy(run.env.observation())
-                    .map_err(|cause| Error::Agent {
-                        context: run.config.id.clone(),
-                        cause,
-                    })?;
-                let step = run
-                    .env
-                    .step(action)
-                    .map_err(|e| Error::Invalid(format!("{}: {e}", run.config.id)))?;
-                Ok((step.terminated, step.terminated || step.truncated))
-            }
-        }
-    }
+    })
 }
 
 /// Plays the episode and writes the picture.
 pub fn render_episode(options: &RenderOptions) -> Result<RenderSummary> {
-    let (mut actor, task) = Actor::new(options)?;
-    let sim = |cause| Error::Sim {
-        context: options.out.display().to_string(),
-        cause,
+    let task_of = |path: &Path| {
+        Task::from_path(path).map_err(|cause| Error::Sim {
+            context: path.display().to_string(),
+            cause,
+        })
+    };
+    let agent_error = |context: &str| {
+        let context = context.to_string();
+        move |cause| Error::Agent { context, cause }
     };
     let gif = is_gif(&options.out);
     // One frame per agent step (0.3 s by default), shown at that duration: the GIF plays in real time.
-    let frame_ms = (task.physics.action_duration * 1000.0).round() as u32;
-    let mut recorder = GifRecorder::new(options.size, frame_ms);
-    if gif {
-        recorder.record(actor.sim());
-    }
-    let mut steps = 0;
-    let mut terminated = false;
-    while steps < options.max_steps {
-        let (ended_by_task, done) = actor.step()?;
-        steps += 1;
-        if gif {
-            recorder.record(actor.sim());
+    let recorder_for = |task: &Task| {
+        GifRecorder::new(
+            options.size,
+            (task.physics.action_duration * 1000.0).round() as u32,
+        )
+    };
+    match &options.policy {
+        Policy::Random => {
+            let path = (options.task.as_ref())
+                .ok_or_else(|| Error::Invalid("a random policy needs a task: give --task".to_string()))?;
+            let task = task_of(path)?;
+            let mut env = Unshaped(Env::new(&task).map_err(|cause| Error::Sim {
+                context: path.display().to_string(),
+                cause,
+            })?);
+            let mut recorder = recorder_for(&task);
+            let mut random = UniformRandom::new(env.0.num_actions(), options.seed);
+            let played = play(
+                &mut env,
+                &mut random,
+                options,
+                |e| &e.0,
+                gif.then_some(&mut recorder),
+            )
+            .map_err(agent_error("render"))?;
+            save(options, &task, &env.0, &recorder, &played)
         }
-        if done {
-            terminated = ended_by_task;
-            break;
+        Policy::Trained(dir) => {
+            let mut run = load_trained(dir)?;
+            if let Some(path) = &options.task {
+                let given = task_of(path)?;
+                if given.name != run.task.name {
+                    return Err(Error::Invalid(format!(
+                        "{} was trained on task {:?}, not {:?}: leave out --task to play its own",
+                        dir.display(),
+                        run.task.name,
+                        given.name
+                    )));
+                }
+            }
+            let mut recorder = recorder_for(&run.task);
+            let played = play(
+                &mut run.env,
+                &mut run.dqn.greedy(),
+                options,
+                ShapedTask::sim,
+                gif.then_some(&mut recorder),
+            )
+            .map_err(agent_error(&run.config.id))?;
+            save(options, &run.task, run.env.sim(), &recorder, &played)
         }
     }
-    let frames = if gif {
-        recorder.save(&options.out).map_err(sim)?;
+}
+
+/// Writes the GIF (or the last frame as a PNG) and says what was rendered.
+fn save(
+    options: &RenderOptions,
+    task: &Task,
+    last: &Env,
+    recorder: &GifRecorder,
+    played: &agent::Played,
+) -> Result<RenderSummary> {
+    let sim_error = |cause| Error::Sim {
+        context: options.out.display().to_string(),
+        cause,
+    };
+    let frames = if is_gif(&options.out) {
+        recorder.save(&options.out).map_err(sim_error)?;
         recorder.frames().len()
     } else {
-        robobo_sim::save_png(&robobo_sim::render_frame(actor.sim(), options.size), &options.out)
-            .map_err(sim)?;
+        robobo_sim::save_png(&robobo_sim::render_frame(last, options.size), &options.out)
+            .map_err(sim_error)?;
         1
     };
     let (name, unit) = task.kind.primary_metric();
     Ok(RenderSummary {
-        steps,
+        steps: u32::try_from(played.steps).unwrap_or(u32::MAX),
         frames,
-        terminated,
-        primary: (actor.sim().episode_metrics().primary, name, unit),
+        terminated: played.terminated,
+        primary: (last.episode_metrics().primary, name, unit),
     })
 }
 

@@ -2,7 +2,7 @@
 //! by the agent as an [`agent::Environment`].
 
 use agent::Dqn;
-use reward_fsm::{BoundMachine, Machine, StepError};
+use reward_fsm::{BoundMachine, EpisodeStats, Machine, StepError};
 use robobo_sim::{Env, EpisodeMetrics, SimError, Task};
 
 /// Why a step of a [`ShapedTask`] failed.
@@ -36,6 +36,20 @@ impl std::fmt::Display for EpisodeEnd {
             EpisodeEnd::Truncated(why) => write!(f, "truncated:{why}"),
         }
     }
+}
+
+/// Everything an episode's end has to say, handed out once by [`ShapedTask::episode_summary`] (as
+/// Gymnasium's `RecordEpisodeStatistics` puts an episode's statistics into `info` at its end): the task's
+/// metrics, which do not depend on the reward; the machine's statistics (its exact shaped return, each
+/// term's sum, steps per phase, rules fired); and how the episode ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeSummary {
+    /// The simulator's task metrics.
+    pub metrics: EpisodeMetrics,
+    /// The reward machine's per-episode statistics.
+    pub machine: EpisodeStats,
+    /// How the episode ended.
+    pub end: EpisodeEnd,
 }
 
 /// A simulated Robobo task with a bound reward machine. Each step the simulator moves, the machine reads
@@ -164,6 +178,15 @@ impl ShapedTask {
     /// How the current episode ended, if it has.
     pub fn end(&self) -> &EpisodeEnd {
         &self.end
+    }
+
+    /// The current episode's summary: read it when the episode has ended.
+    pub fn episode_summary(&self) -> EpisodeSummary {
+        EpisodeSummary {
+            metrics: self.env.episode_metrics(),
+            machine: self.machine.episode_stats().clone(),
+            end: self.end.clone(),
+        }
     }
 
     fn refresh_observation(&mut self) {

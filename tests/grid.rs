@@ -137,6 +137,32 @@ fn a_tiny_grid_writes_every_output_file() {
                 .map(|(_, v)| v.parse::<u64>().unwrap())
                 .sum();
             assert_eq!(in_phases, steps, "{id}");
+            // The machine's exact return is its terms' sums plus bonuses, terminal reward and shaping;
+            // the agent's `shaped_return` is the same rewards summed as f32.
+            let cell = |name: &str| -> f64 {
+                row[header.iter().position(|h| h == name).unwrap()]
+                    .parse()
+                    .unwrap()
+            };
+            let parts: f64 = header
+                .iter()
+                .zip(row.iter())
+                .filter(|(h, _)| h.starts_with("term_"))
+                .map(|(_, v)| v.parse::<f64>().unwrap())
+                .sum::<f64>()
+                + cell("bonus")
+                + cell("terminal_reward")
+                + cell("shaping");
+            let exact = cell("machine_return");
+            assert!(
+                (parts - exact).abs() <= 1e-9 * exact.abs().max(1.0),
+                "{id}: parts {parts} != machine_return {exact}"
+            );
+            assert!(
+                (cell("shaped_return") - exact).abs() <= 1e-4 * exact.abs().max(1.0) * steps as f64,
+                "{id}: shaped_return {} far from machine_return {exact}",
+                cell("shaped_return")
+            );
         }
         let result: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.join("result.json")).unwrap()).unwrap();

@@ -27,8 +27,8 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 pub use plan::{RunKey, Shard, ShardSpec, SlurmArrayError, runs_of, task_label};
-pub use preset::{Preset, PresetFile, RewardVariant};
-pub use record::{EpisodeRow, RunResult};
+pub use preset::{MAX_EPISODES, MAX_SEEDS, Preset, PresetFile, RewardVariant};
+pub use record::{EpisodeFigures, EpisodeRow, RunResult, read_episodes};
 pub use results::{
     EvalReport, MergeOutcome, collect_results, describe, evaluate_run_dir, merge, write_report,
 };

@@ -3,9 +3,17 @@
 
 use serde::{Deserialize, Serialize};
 
-/// One training episode: the task's own metrics, which do not depend on the reward, then the learner's
-/// figures, then the reward machine's per-episode statistics.
-#[derive(Debug, Clone, PartialEq)]
+use crate::shaped_task::EpisodeSummary;
+
+/// One training episode, one row of `episodes.csv`: the task's own metrics, which do not depend on the
+/// reward, then the learner's figures, then the reward machine's per-episode statistics.
+///
+/// The layout is wide: the fixed columns of [`EpisodeRow::FIXED_COLUMNS`], then one `term_<name>` column
+/// per reward term and one `phase_steps_<name>` column per phase, in the machine's order (see
+/// [`episode_header`]). `machine_return`, the machine's exact shaped return, is the sum of the `term_*`
+/// columns and `bonus`, `terminal_reward` and `shaping` (to rounding); `shaped_return` is what the agent
+/// learned from, the same rewards as `f32` summed in `f64`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EpisodeRow {
     /// 0-based episode index.
     pub episode: u32,
@@ -18,18 +26,18 @@ pub struct EpisodeRow {
     /// Collisions with walls or obstacles.
     pub collisions: u32,
     /// Path length travelled (m).
-    pub distance_travelled: f64,
+    pub distance_travelled_m: f64,
     /// Path length travelled while not touching a wall or obstacle (m).
-    pub distance_without_collision: f64,
+    pub distance_without_collision_m: f64,
     /// Food blocks collected.
     pub food_collected: u32,
-    /// Whether the block was delivered.
-    pub delivered: bool,
-    /// The step at which the block was delivered, if it was.
+    /// 1 if the block was delivered.
+    pub delivered: u8,
+    /// The step at which the block was delivered, if it was (empty otherwise).
     pub steps_to_deliver: Option<u32>,
     /// How the episode ended: `terminated:<reason>`, `truncated:<reason>`.
     pub end: String,
-    /// The sum of the shaped rewards.
+    /// The sum of the rewards the agent learned from (`f32`, summed in `f64`).
     pub shaped_return: f64,
     /// Epsilon at the episode's start.
     pub epsilon: f64,
@@ -37,15 +45,23 @@ pub struct EpisodeRow {
     pub mean_loss: f64,
     /// Wall time of the episode (ms).
     pub wall_ms: f64,
+    /// The machine's exact shaped return (`f64`, everything included).
+    pub machine_return: f64,
+    /// The machine's bonuses (rule and on-enter) over the episode.
+    pub bonus: f64,
+    /// The machine's terminal reward.
+    pub terminal_reward: f64,
+    /// The machine's potential-based shaping rewards over the episode.
+    pub shaping: f64,
     /// Each reward term's sum over the episode, in the machine's term order.
     pub term_sums: Vec<f64>,
     /// Steps spent in each phase, in the machine's phase order.
-    pub phase_steps: Vec<u32>,
+    pub phase_steps: Vec<u64>,
 }
 
-/// The CSV header of `episodes.csv` for a machine with these term and phase names.
-pub fn episode_header(term_names: &[String], phase_names: &[String]) -> Vec<String> {
-    let fixed = [
+impl EpisodeRow {
+    /// The columns before the per-term and per-phase ones, in field order.
+    pub const FIXED_COLUMNS: [&'static str; 19] = [
         "episode",
         "seed",
         "steps",
@@ -61,8 +77,46 @@ pub fn episode_header(term_names: &[String], phase_names: &[String]) -> Vec<Stri
         "epsilon",
         "mean_loss",
         "wall_ms",
+        "machine_return",
+        "bonus",
+        "terminal_reward",
+        "shaping",
     ];
-    fixed
+
+    /// The row of training episode `episode`: what the agent reported and what the task handed out at
+    /// the episode's end.
+    pub fn new(episode: u32, report: &agent::EpisodeReport, summary: &EpisodeSummary) -> Self {
+        let (m, stats) = (&summary.metrics, &summary.machine);
+        EpisodeRow {
+            episode,
+            seed: report.seed,
+            steps: m.steps,
+            task_metric: m.primary,
+            collisions: m.collisions,
+            distance_travelled_m: m.distance_travelled,
+            distance_without_collision_m: m.distance_without_collision,
+            food_collected: m.food_collected,
+            delivered: u8::from(m.delivered),
+            steps_to_deliver: m.steps_to_deliver,
+            end: summary.end.to_string(),
+            shaped_return: report.episode_return,
+            epsilon: report.epsilon,
+            mean_loss: report.mean_loss.unwrap_or(f64::NAN),
+            wall_ms: report.wall_time.as_secs_f64() * 1e3,
+            machine_return: stats.reward,
+            bonus: stats.bonus,
+            terminal_reward: stats.terminal_reward,
+            shaping: stats.shaping,
+            term_sums: stats.term_sums.clone(),
+            phase_steps: stats.phase_steps.clone(),
+        }
+    }
+}
+
+/// The CSV header of `episodes.csv` for a machine with these term and phase names: the fixed columns,
+/// then `term_<name>` and `phase_steps_<name>` (the wide layout of [`EpisodeRow`]).
+pub fn episode_header(term_names: &[String], phase_names: &[String]) -> Vec<String> {
+    EpisodeRow::FIXED_COLUMNS
         .iter()
         .map(|s| s.to_string())
         .chain(term_names.iter().map(|t| format!("term_{t}")))
@@ -70,40 +124,49 @@ pub fn episode_header(term_names: &[String], phase_names: &[String]) -> Vec<Stri
         .collect()
 }
 
-impl EpisodeRow {
-    /// The row's fields as CSV cells, in [`episode_header`]'s order.
-    pub fn cells(&self) -> Vec<String> {
-        let mut cells = vec![
-            self.episode.to_string(),
-            self.seed.to_string(),
-            self.steps.to_string(),
-            format!("{}", self.task_metric),
-            self.collisions.to_string(),
-            format!("{}", self.distance_travelled),
-            format!("{}", self.distance_without_collision),
-            self.food_collected.to_string(),
-            u8::from(self.delivered).to_string(),
-            self.steps_to_deliver.map_or_else(String::new, |s| s.to_string()),
-            self.end.clone(),
-            format!("{}", self.shaped_return),
-            format!("{}", self.epsilon),
-            format!("{}", self.mean_loss),
-            format!("{:.3}", self.wall_ms),
-        ];
-        cells.extend(self.term_sums.iter().map(|v| format!("{v}")));
-        cells.extend(self.phase_steps.iter().map(|v| v.to_string()));
-        cells
-    }
-}
-
-/// Renders rows as CSV text with the header.
+/// Renders rows as CSV text with the header: the csv crate serialises each row (its `Vec` fields spread
+/// over their columns), under the header of [`episode_header`].
 pub fn episodes_csv(header: &[String], rows: &[EpisodeRow]) -> Result<Vec<u8>, csv::Error> {
-    let mut writer = csv::Writer::from_writer(Vec::new());
+    let mut writer = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
     writer.write_record(header)?;
     for row in rows {
-        writer.write_record(row.cells())?;
+        writer.serialize(row)?;
     }
     writer.into_inner().map_err(|e| csv::Error::from(e.into_error()))
+}
+
+/// The fixed columns of one row of a run's `episodes.csv`, read back (by header name, so the per-term
+/// and per-phase columns, and columns added later, are skipped).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct EpisodeFigures {
+    /// 0-based episode index.
+    pub episode: u32,
+    /// Agent steps taken.
+    pub steps: u32,
+    /// The task's primary metric.
+    pub task_metric: f64,
+    /// The sum of the rewards the agent learned from.
+    pub shaped_return: f64,
+    /// The mean training loss (NaN when no update happened).
+    pub mean_loss: f64,
+}
+
+/// Reads the fixed columns of every row of the `episodes.csv` in run directory `dir`.
+pub fn read_episodes(dir: &std::path::Path) -> crate::Result<Vec<EpisodeFigures>> {
+    let path = dir.join("episodes.csv");
+    let located = |e: csv::Error| {
+        let line = e.position().map_or(0, |p| p.line() as usize);
+        crate::Error::File {
+            path: path.clone(),
+            line,
+            column: 1,
+            message: e.to_string(),
+        }
+    };
+    let mut reader = csv::Reader::from_path(&path).map_err(located)?;
+    reader.deserialize().map(|row| row.map_err(located)).collect()
 }
 
 /// A finished run's result: its identity, the greedy evaluation after training, and the per-episode

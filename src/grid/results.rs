@@ -9,7 +9,8 @@ use super::record::RunResult;
 use super::run::{EVAL_SEED_BASE, evaluate, load_trained};
 use super::slice::{SLICE_FILE, SliceManifest, manifest_path};
 use crate::error::{Error, Result};
-use crate::report::{ReportOptions, RunSeries, copy_atomic, is_temporary, remove_temporaries};
+use crate::files::{copy_atomic, is_temporary, remove_temporaries};
+use crate::report::{ReportOptions, RunSeries};
 
 /// One line about a finished run: its id, final metric, evaluation collisions, steps and wall time.
 pub fn describe(result: &RunResult) -> String {
@@ -79,7 +80,7 @@ pub fn write_report(out: &Path, results: &[RunResult]) -> Result<()> {
     let path = out.join("summary.md");
     let mut text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
     text.push_str(&secondary_metrics_markdown(results));
-    crate::report::write_atomic(&path, text.as_bytes())?;
+    crate::files::write_atomic(&path, text.as_bytes())?;
     Ok(())
 }
 
@@ -390,7 +391,13 @@ pub fn evaluate_run_dir(dir: &Path, episodes: u32) -> Result<EvalReport> {
     let seeds: Vec<u64> = (0..u64::from(episodes))
         .map(|i| EVAL_SEED_BASE + 500_000 + i)
         .collect();
-    let evaluation = evaluate(&mut trained.dqn, &mut trained.env, &seeds, &trained.config.id)?;
+    let evaluation = evaluate(
+        &mut trained.dqn,
+        &mut trained.env,
+        &seeds,
+        &trained.config.id,
+        None,
+    )?;
     let (metric, _) = trained.task.kind.primary_metric();
     Ok(EvalReport {
         id: trained.config.id,

@@ -2,11 +2,13 @@
 //! write its files.
 
 use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use agent::{Dqn, DqnConfig, Environment};
+use agent::{Dqn, DqnConfig, Environment, Mode};
 use reward_fsm::Machine;
+use robobo_sim::GifRecorder;
 use robobo_sim::Task;
 use serde::{Deserialize, Serialize};
 
@@ -14,7 +16,7 @@ use super::plan::{RunKey, runs_of, task_label};
 use super::preset::Preset;
 use super::record::{EpisodeRow, RunResult, episode_header, episodes_csv};
 use crate::error::{Error, Result};
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 use crate::scenarios::{Kind, Scenarios};
 use crate::shaped_task::ShapedTask;
 
@@ -308,36 +310,17 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
             .run_episode(&mut env, episode_seed(setup.key.seed, episode))
             .map_err(agent_error(&id))?;
         total_steps += report.steps;
-        let metrics = env.metrics();
-        let stats = env.machine().episode_stats();
-        rows.push(EpisodeRow {
-            episode,
-            seed: report.seed,
-            steps: metrics.steps,
-            task_metric: metrics.primary,
-            collisions: metrics.collisions,
-            distance_travelled: metrics.distance_travelled,
-            distance_without_collision: metrics.distance_without_collision,
-            food_collected: metrics.food_collected,
-            delivered: metrics.delivered,
-            steps_to_deliver: metrics.steps_to_deliver,
-            end: env.end().to_string(),
-            shaped_return: report.episode_return,
-            epsilon: report.epsilon,
-            mean_loss: report.mean_loss.unwrap_or(f64::NAN),
-            wall_ms: report.wall_time.as_secs_f64() * 1e3,
-            term_sums: stats.term_sums.clone(),
-            phase_steps: stats.phase_steps.iter().map(|&s| s as u32).collect(),
-        });
+        rows.push(EpisodeRow::new(episode, &report, &env.episode_summary()));
     }
     let csv = episodes_csv(&episode_header(&term_names, &phase_names), &rows)
         .map_err(|e| Error::Invalid(format!("{id}: cannot write episodes.csv: {e}")))?;
     write_atomic(&dir.join("episodes.csv"), &csv)?;
     dqn.save(dir.join("checkpoint")).map_err(agent_error(&id))?;
 
-    let evaluation = evaluate(&mut dqn, &mut env, &setup.eval_seeds(), &id)?;
-    if let Some(gif) = gif {
-        super::gif::record_greedy(&mut dqn, &mut env, EVAL_SEED_BASE, gif)?;
+    let mut recorder = gif.map(|_| super::gif::recorder());
+    let evaluation = evaluate(&mut dqn, &mut env, &setup.eval_seeds(), &id, recorder.as_mut())?;
+    if let (Some(gif), Some(recorder)) = (gif, &recorder) {
+        super::gif::save(recorder, gif)?;
     }
     let (metric, unit) = setup.task.kind.primary_metric();
     let result = RunResult {
@@ -380,11 +363,25 @@ impl Evaluation {
     }
 }
 
-/// Greedy episodes of `dqn` in `env`, one per seed; `id` names the run in errors.
-pub fn evaluate(dqn: &mut Dqn, env: &mut ShapedTask, seeds: &[u64], id: &str) -> Result<Evaluation> {
+/// Greedy episodes of `dqn` in `env`, one per seed; `id` names the run in errors. With `recorder`, the
+/// first episode is also recorded frame by frame (the start and every step).
+pub fn evaluate(
+    dqn: &mut Dqn,
+    env: &mut ShapedTask,
+    seeds: &[u64],
+    id: &str,
+    mut recorder: Option<&mut GifRecorder>,
+) -> Result<Evaluation> {
     let mut evaluation = Evaluation::default();
-    for &seed in seeds {
-        dqn.evaluate(env, &[seed]).map_err(agent_error(id))?;
+    for (i, &seed) in seeds.iter().enumerate() {
+        let mut record = if i == 0 { recorder.take() } else { None };
+        dqn.play(env, seed, Mode::Greedy, |env| {
+            if let Some(recorder) = record.as_deref_mut() {
+                recorder.record(env.sim());
+            }
+            ControlFlow::Continue(())
+        })
+        .map_err(agent_error(id))?;
         let m = env.metrics();
         evaluation.metric.push(m.primary);
         evaluation.collisions.push(m.collisions);

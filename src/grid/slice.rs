@@ -113,7 +113,7 @@ impl SliceManifest {
     pub fn write(&self, dir: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self)
             .map_err(|e| Error::Invalid(format!("cannot write {SLICE_FILE}: {e}")))?;
-        crate::report::write_atomic(&dir.join(SLICE_FILE), &json)?;
+        crate::files::write_atomic(&dir.join(SLICE_FILE), &json)?;
         Ok(())
     }
 

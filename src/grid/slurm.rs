@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::error::{Error, Result};
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 
 /// SLURM's own default `MaxArraySize`: array task ids 0 to 1000.
 pub const SLURM_DEFAULT_MAX_ARRAY_SIZE: usize = 1001;

@@ -92,12 +92,14 @@ impl ReportError {
     pub fn into_kind(self) -> ReportErrorKind {
         *self.0
     }
+}
 
-    pub(crate) fn io(path: impl Into<PathBuf>, operation: &'static str, source: std::io::Error) -> Self {
+impl From<crate::files::FileError> for ReportError {
+    fn from(e: crate::files::FileError) -> Self {
         ReportErrorKind::Io {
-            path: path.into(),
-            operation,
-            source,
+            path: e.path,
+            operation: e.operation,
+            source: e.source,
         }
         .into()
     }

@@ -3,11 +3,11 @@
 use std::fmt::Write as _;
 use std::path::{Component, Path, PathBuf};
 
-use super::atomic::{create_dir, write_atomic};
 use super::error::{ReportError, ReportErrorKind};
 use super::plot::{BAND_DESCRIPTION, LearningCurvePlots};
 use super::runs::metric_label;
 use super::summary::{BOOTSTRAP_RESAMPLES, Summary};
+use crate::files::{create_dir, write_atomic};
 
 /// Where the runner puts a cell's GIF, relative to the report directory: `gifs/<task>__<reward>.gif`.
 pub fn gif_path(task: &str, reward: &str) -> PathBuf {

@@ -12,7 +12,7 @@
 //! - `report.html` ([`write_html`]): the tables, the plots and each cell's GIF (`gifs/<task>__<reward>.gif`,
 //!   written by the runner) when it exists, with relative links only.
 //!
-//! Every file is written with [`write_atomic`], which the runner uses for its own outputs too.
+//! Every file is written with [`crate::files::write_atomic`], as every other output of the runner.
 //!
 //! ```
 //! use robobo_lab::report::{ReportOptions, RunSeries, write_report};
@@ -35,7 +35,6 @@
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
-mod atomic;
 mod error;
 mod font;
 mod html;
@@ -46,8 +45,6 @@ mod summary;
 
 use std::path::{Path, PathBuf};
 
-pub(crate) use self::atomic::is_temporary;
-pub use self::atomic::{copy_atomic, remove_temporaries, write_atomic};
 pub use self::error::{ReportError, ReportErrorKind};
 pub(crate) use self::font::FAMILY as FONT_FAMILY;
 pub use self::html::{gif_path, write_html};

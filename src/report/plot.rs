@@ -8,11 +8,11 @@ use image::ImageEncoder;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::atomic::{create_dir, write_atomic};
 use super::error::{ReportError, ReportErrorKind};
 use super::font::{FAMILY, ensure_registered};
 use super::runs::{CellKey, RunSeries, group_by_cell, metric_label};
 use super::stats::{moving_average, quantile_sorted};
+use crate::files::{create_dir, write_atomic};
 
 /// How the learning curves are drawn.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -425,7 +425,7 @@ pub(crate) fn render_png(
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-    write_atomic(path, &png)
+    Ok(write_atomic(path, &png)?)
 }
 
 #[cfg(test)]

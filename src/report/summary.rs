@@ -3,10 +3,10 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::atomic::{create_dir, write_atomic};
 use super::error::{ReportError, ReportErrorKind};
 use super::runs::{RunSeries, group_by_cell, metric_label};
 use super::stats::{ConfidenceInterval, bootstrap_mean_ci, interquartile_mean, mean, median};
+use crate::files::{create_dir, write_atomic};
 
 /// The number of bootstrap resamples behind every confidence interval.
 pub const BOOTSTRAP_RESAMPLES: usize = 10_000;

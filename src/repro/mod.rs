@@ -36,7 +36,7 @@ use robobo_sim::{GraspOutcome, GraspTask};
 
 pub use self::cli::{ReproArgs, ReproStudy, run_cli};
 pub use self::grasp_mdp::{Attempt, GraspMdp, GraspMdpError, TracedStep, play};
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 
 /// Why the study failed.
 #[derive(Debug, thiserror::Error)]
@@ -70,9 +70,12 @@ pub enum ReproError {
     /// Invalid options.
     #[error("{0}")]
     Options(String),
-    /// Seed 001's study.
+    /// An output file could not be written.
     #[error(transparent)]
-    Seed001(#[from] seed001::Seed001Error),
+    Output(#[from] crate::files::FileError),
+    /// A study run through the grid's runner (seed 001).
+    #[error(transparent)]
+    Runner(#[from] crate::Error),
 }
 
 /// One reward design: a machine file and the computation time its reward costs per step.

@@ -1,29 +1,28 @@
 //! Seed 001: touching the object, with any part or with the front only, learned by a DQN.
 //!
-//! Per cell (a touch task and one of seed 001's reward machines, with or without the stagnation
-//! penalty) and seed, a DQN ([`agent::Dqn::run_episode`] on a [`ShapedTask`]) trains for a fixed number
-//! of episodes; every episode's success (the task metric, which no reward decides) is recorded.
-//! Accuracy is the success rate over the last 100 episodes, as the seed's; a run reaches its goal at
-//! the first episode N >= 100 whose last 100 episodes reach the target (90% for touch_any, 80% for
-//! touch_front, the seed's). Runs are spread over a rayon pool, one thread per run; every number
-//! follows from the seeds, whatever the thread count.
+//! The study is grids plus a report step. Per touch task, the preset `scenarios/grids/seed001/<task>.ron`
+//! (`<task>_pixels.ron` with `--pixels`) crosses the task with seed 001's two machines for it (with and
+//! without the stagnation penalty); `repro seed001` runs each through the grid's runner (the same runs,
+//! pool, resume and files as `robobo-lab grid`, into `--out/<task>/`) after setting seeds, episodes and
+//! agent from its flags. The report step then reads every run's task metric per training episode
+//! (success, which no reward decides) and its greedy evaluation: accuracy is the success rate over the
+//! last 100 episodes, as the seed's; a run reaches its goal at the first episode N >= 100 whose last
+//! 100 episodes reach the target (90% for touch_any, 80% for touch_front, the seed's).
 //!
-//! Outputs under `--out`: `episodes.csv` (every episode of every run), `summary.csv`, `seed001.md`
-//! (the table beside the seed's figures) and `accuracy.png` (accuracy against episodes, the mean over
-//! seeds per cell).
+//! Outputs under `--out`: the grids (`<task>/`, each with its own `report.html`), and the study's
+//! `episodes.csv` (every episode of every run), `summary.csv`, `seed001.md` (the table beside the seed's
+//! figures) and `accuracy.png` (accuracy against episodes, the mean over seeds per cell).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
-use agent::DqnConfig;
 use plotters::prelude::*;
-use reward_fsm::Machine;
-use robobo_sim::Task;
 
-use crate::grid::{EVAL_SEED_BASE, episode_seed};
-use crate::report::{FONT_FAMILY, PlotArea, draw_legend, render_png, write_atomic};
-use crate::shaped_task::ShapedTask;
+use crate::error::{Error, Result};
+use crate::files::write_atomic;
+use crate::grid::{self, GridOptions, Preset, RunResult, Shard, read_episodes, run_dir};
+use crate::report::{FONT_FAMILY, PlotArea, draw_legend, render_png};
+use crate::scenarios::{Kind, Scenarios};
 
 /// The accuracy window (episodes), the seed's "minimum of 100 runs".
 pub const WINDOW: usize = 100;
@@ -31,40 +30,6 @@ pub const WINDOW: usize = 100;
 /// Greedy evaluation episodes after training, on worlds seeded `EVAL_SEED_BASE + k`, the same for
 /// every run.
 pub const EVAL_EPISODES: u64 = 100;
-
-/// Why the study failed.
-#[derive(Debug, thiserror::Error)]
-pub enum Seed001Error {
-    /// A task file.
-    #[error(transparent)]
-    Task(#[from] robobo_sim::SimError),
-    /// A reward machine file.
-    #[error(transparent)]
-    Machine(#[from] reward_fsm::Error),
-    /// The agent settings.
-    #[error(transparent)]
-    Agent(#[from] agent::Error),
-    /// Composing a task with a machine.
-    #[error(transparent)]
-    Runner(#[from] crate::Error),
-    /// A step of the shaped task during the greedy evaluation.
-    #[error("{0}")]
-    Step(crate::shaped_task::ShapedTaskError),
-    /// Writing an output or drawing a plot.
-    #[error(transparent)]
-    Report(#[from] crate::report::ReportError),
-    /// Creating the output directory or the worker pool.
-    #[error("{context}: {message}")]
-    Io {
-        /// What was being done.
-        context: String,
-        /// What went wrong.
-        message: String,
-    },
-    /// Invalid options.
-    #[error("{0}")]
-    Options(String),
-}
 
 /// One cell of the study: a task, a reward machine and the accuracy to reach.
 #[derive(Debug, Clone, PartialEq)]
@@ -86,6 +51,9 @@ pub struct Seed001Options {
     pub episodes: usize,
     /// Worker threads (one run each). Default 2.
     pub jobs: usize,
+    /// Delete the results of an earlier study in `out` and start over; otherwise finished runs of the
+    /// same configuration are kept (as `grid --resume`) and another configuration is an error.
+    pub overwrite: bool,
     /// The agent settings file, relative to the scenarios root. Default `agents/seed001.ron`.
     pub agent: PathBuf,
     /// The scenarios root. Default `scenarios`.
@@ -112,6 +80,7 @@ impl Default for Seed001Options {
             seeds: 10,
             episodes: 600,
             jobs: 2,
+            overwrite: false,
             agent: PathBuf::from("agents/seed001.ron"),
             scenarios: PathBuf::from("scenarios"),
             out: PathBuf::from("runs/seed001"),
@@ -222,52 +191,86 @@ pub fn rolling_accuracy(successes: &[bool], window: usize) -> Vec<f64> {
     out
 }
 
-/// Trains one run: `episodes` episodes of `machine` on `task`, the agent seeded `seed`; returns every
-/// training episode and the greedy policy's success rate on the evaluation worlds afterwards.
-pub fn train_run(
-    task: &Task,
-    machine: &Machine,
-    config: &DqnConfig,
-    seed: u64,
-    episodes: usize,
-) -> Result<(Vec<EpisodeRecord>, f64), Seed001Error> {
-    let mut env = ShapedTask::new(task, machine, config.gamma, false)?;
-    let mut dqn = env.new_agent(config, seed, &format!("{} seed {seed}", task.origin))?;
-    let mut records = Vec::with_capacity(episodes);
-    for episode in 0..episodes {
-        let episode_seed = episode_seed(seed, episode as u32);
-        let report = dqn.run_episode(&mut env, episode_seed)?;
-        records.push(EpisodeRecord {
-            success: env.metrics().primary > 0.5,
-            episode_return: report.episode_return,
-            steps: report.steps,
-        });
-    }
-    // The greedy policy on the evaluation worlds: no exploration, no learning.
-    let mut wins = 0u64;
-    for k in 0..EVAL_EPISODES {
-        agent::Environment::reset(&mut env, EVAL_SEED_BASE + k).map_err(Seed001Error::Step)?;
-        loop {
-            let observation = agent::Environment::observation(&env);
-            let action = dqn.act_greedy(observation)?;
-            let step = agent::Environment::step(&mut env, action).map_err(Seed001Error::Step)?;
-            if step.terminated || step.truncated {
-                break;
-            }
-        }
-        wins += u64::from(env.metrics().primary > 0.5);
-    }
-    Ok((records, wins as f64 / EVAL_EPISODES as f64))
+fn bad(message: String) -> Error {
+    Error::Invalid(format!("repro seed001: {message}"))
 }
 
-fn bad(message: String) -> Seed001Error {
-    Seed001Error::Options(message)
+/// The study's preset for `task` (`seed001/<task>[_pixels]`), with the options' seeds, episodes and agent,
+/// and only the options' machines for that task.
+fn preset_for(options: &Seed001Options, scenarios: &Scenarios, task: &str) -> Result<Preset> {
+    let suffix = if options.pixels { "_pixels" } else { "" };
+    let path = scenarios.resolve(Kind::Grid, &format!("seed001/{task}{suffix}"))?;
+    let mut preset = Preset::load(&path)?;
+    let rewards: Vec<&str> = (options.cells.iter())
+        .filter(|c| c.task == task)
+        .map(|c| c.reward.as_str())
+        .collect();
+    preset
+        .file
+        .rewards
+        .retain(|r| rewards.contains(&r.label().as_str()));
+    if let Some(missing) = rewards
+        .iter()
+        .find(|r| !preset.file.rewards.iter().any(|v| v.label() == **r))
+    {
+        return Err(bad(format!(
+            "{}: has no reward machine {missing:?}",
+            path.display()
+        )));
+    }
+    let episodes = u32::try_from(options.episodes)
+        .ok()
+        .filter(|&e| e <= grid::MAX_EPISODES)
+        .ok_or_else(|| {
+            bad(format!(
+                "--episodes must be at most {} (got {})",
+                grid::MAX_EPISODES,
+                options.episodes
+            ))
+        })?;
+    preset.file.seeds = options.seeds;
+    preset.file.first_seed = 0;
+    preset.file.episodes = preset.file.tasks.iter().map(|t| (t.clone(), episodes)).collect();
+    preset.file.eval_episodes = EVAL_EPISODES as u32;
+    preset.file.agent = options.scenarios.join(&options.agent).display().to_string();
+    Ok(preset)
+}
+
+/// A finished grid run as the study counts it: success per training episode (primary metric > 0.5),
+/// return and steps from its `episodes.csv`, greedy success over its evaluation episodes.
+fn record_of(cell: usize, target: f64, result: &RunResult, dir: &Path) -> Result<RunRecord> {
+    let rows = read_episodes(dir)?;
+    let episodes: Vec<EpisodeRecord> = rows
+        .iter()
+        .map(|r| EpisodeRecord {
+            success: r.task_metric > 0.5,
+            episode_return: r.shaped_return,
+            steps: u64::from(r.steps),
+        })
+        .collect();
+    let successes: Vec<bool> = episodes.iter().map(|e| e.success).collect();
+    let wins = result.eval_metric.iter().filter(|&&m| m > 0.5).count();
+    Ok(RunRecord {
+        cell,
+        seed: result.seed,
+        reached: episodes_to_reach(&successes, WINDOW, target),
+        greedy_success: wins as f64 / result.eval_metric.len().max(1) as f64,
+        episodes,
+        seconds: result.wall_s,
+    })
 }
 
 /// Runs the whole study and writes its files into `options.out`.
-pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Error> {
+pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report> {
     if options.seeds == 0 || options.cells.is_empty() {
         return Err(bad("at least one seed and one cell".into()));
+    }
+    if options.seeds > grid::MAX_SEEDS {
+        return Err(bad(format!(
+            "--seeds must be at most {} (got {})",
+            grid::MAX_SEEDS,
+            options.seeds
+        )));
     }
     if options.episodes < WINDOW {
         return Err(bad(format!(
@@ -276,81 +279,41 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report, Seed001Err
         )));
     }
     let started = std::time::Instant::now();
-    let agent_path = options.scenarios.join(&options.agent);
-    let config = DqnConfig::from_path(&agent_path)?;
-    let suffix = if options.pixels { "_pixels" } else { "" };
-    let mut loaded = Vec::new();
+    let scenarios = Scenarios::new(&options.scenarios);
+    let mut tasks: Vec<&str> = Vec::new();
     for cell in &options.cells {
-        let task = Task::from_path(options.scenarios.join(format!("tasks/{}{suffix}.ron", cell.task)))?;
-        let machine = Machine::from_path(
-            options
-                .scenarios
-                .join(format!("rewards/seed001/{}.ron", cell.reward)),
-        )?;
-        // Bind once here so a mismatch is reported before any thread starts.
-        ShapedTask::new(&task, &machine, config.gamma, false)?;
-        loaded.push((task, machine));
-    }
-    let jobs: Vec<(usize, u64)> = (0..options.cells.len())
-        .flat_map(|c| (0..options.seeds).map(move |s| (c, s)))
-        .collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.jobs.max(1))
-        .build()
-        .map_err(|e| Seed001Error::Io {
-            context: format!("starting {} worker threads", options.jobs),
-            message: e.to_string(),
-        })?;
-    let results: Mutex<Vec<Result<RunRecord, Seed001Error>>> = Mutex::new(Vec::new());
-    pool.scope(|scope| {
-        let total = jobs.len();
-        for &(cell, seed) in &jobs {
-            let (results, loaded, config) = (&results, &loaded, &config);
-            let target = options.cells[cell].target;
-            scope.spawn(move |_| {
-                let t0 = std::time::Instant::now();
-                let (task, machine) = &loaded[cell];
-                let outcome = train_run(task, machine, config, seed, options.episodes).map(
-                    |(episodes, greedy_success)| {
-                        let successes: Vec<bool> = episodes.iter().map(|e| e.success).collect();
-                        RunRecord {
-                            cell,
-                            seed,
-                            reached: episodes_to_reach(&successes, WINDOW, target),
-                            greedy_success,
-                            episodes,
-                            seconds: t0.elapsed().as_secs_f64(),
-                        }
-                    },
-                );
-                if let Ok(mut all) = results.lock() {
-                    // One line per finished run on stderr, so a long study shows its progress.
-                    let c = &options.cells[cell];
-                    match &outcome {
-                        Ok(run) => eprintln!(
-                            "done  {}/{} seed {seed} ({}/{}): {}, {:.0} s",
-                            c.task,
-                            c.reward,
-                            all.len() + 1,
-                            total,
-                            run.reached.map_or_else(
-                                || format!("did not reach {:.0}%", c.target * 100.0),
-                                |n| format!("reached {:.0}% at episode {n}", c.target * 100.0)
-                            ),
-                            run.seconds
-                        ),
-                        Err(e) => eprintln!("FAIL  {}/{} seed {seed}: {e}", c.task, c.reward),
-                    }
-                    all.push(outcome);
-                }
-            });
+        if !tasks.contains(&cell.task.as_str()) {
+            tasks.push(&cell.task);
         }
-    });
-    let mut runs = results
-        .into_inner()
-        .map_err(|_| bad("a worker thread panicked".into()))?
-        .into_iter()
-        .collect::<Result<Vec<_>, _>>()?;
+    }
+    // Every grid is validated (every file loaded, every machine bound) before the first run starts.
+    let grids = tasks
+        .iter()
+        .map(|task| grid::validate(preset_for(options, &scenarios, task)?, &scenarios))
+        .collect::<Result<Vec<_>>>()?;
+    let mut runs = Vec::new();
+    for (task, validated) in tasks.iter().zip(&grids) {
+        let grid_options = GridOptions {
+            out: options.out.join(task),
+            shard: Shard::WHOLE,
+            resume: !options.overwrite,
+            overwrite: options.overwrite,
+            jobs: options.jobs,
+        };
+        let outcome = crate::progress::run_grid_with_progress(validated, &grid_options)?;
+        for result in &outcome.results {
+            let Some(cell) =
+                (options.cells.iter()).position(|c| c.task == *task && c.reward == result.reward)
+            else {
+                continue;
+            };
+            let key = (grid::runs_of(&validated.preset).into_iter())
+                .find(|k| k.id() == result.id)
+                .ok_or_else(|| bad(format!("run {} is not in its grid", result.id)))?;
+            let dir = run_dir(&grid_options.out, &key);
+            runs.push(record_of(cell, options.cells[cell].target, result, &dir)?);
+        }
+    }
     runs.sort_by_key(|r| (r.cell, r.seed));
     let cells = (0..options.cells.len())
         .map(|c| summarise(&options.cells[c], c, &runs))
@@ -436,35 +399,13 @@ struct SummaryCsvRow<'a> {
     greedy_success: f64,
 }
 
-/// `rows` as CSV text, the header from the row type's field names.
-fn csv_text<T: serde::Serialize>(rows: &[T]) -> Result<String, Seed001Error> {
-    let mut writer = csv::Writer::from_writer(Vec::new());
-    let fail = |e: csv::Error| Seed001Error::Io {
-        context: "writing a CSV table".into(),
-        message: e.to_string(),
-    };
-    for row in rows {
-        writer.serialize(row).map_err(fail)?;
-    }
-    let bytes = writer
-        .into_inner()
-        .map_err(|e| fail(csv::Error::from(e.into_error())))?;
-    String::from_utf8(bytes).map_err(|e| Seed001Error::Io {
-        context: "writing a CSV table".into(),
-        message: e.to_string(),
-    })
-}
-
-fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec<PathBuf>, Seed001Error> {
+fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec<PathBuf>> {
     let out = &options.out;
-    std::fs::create_dir_all(out).map_err(|e| Seed001Error::Io {
-        context: out.display().to_string(),
-        message: e.to_string(),
-    })?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut files = Vec::new();
-    let mut write = |name: &str, text: String| -> Result<(), Seed001Error> {
+    let mut write = |name: &str, bytes: Vec<u8>| -> Result<()> {
         let path = out.join(name);
-        write_atomic(&path, text.as_bytes())?;
+        write_atomic(&path, &bytes)?;
         files.push(path);
         Ok(())
     };
@@ -487,7 +428,7 @@ fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec
             });
         }
     }
-    write("episodes.csv", csv_text(&episodes)?)?;
+    write("episodes.csv", crate::files::csv_bytes(&episodes)?)?;
     let summary: Vec<SummaryCsvRow> = report
         .cells
         .iter()
@@ -504,8 +445,8 @@ fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec
             greedy_success: c.greedy_success,
         })
         .collect();
-    write("summary.csv", csv_text(&summary)?)?;
-    write("seed001.md", markdown(options, report))?;
+    write("summary.csv", crate::files::csv_bytes(&summary)?)?;
+    write("seed001.md", markdown(options, report).into_bytes())?;
     let plot = out.join("accuracy.png");
     plot_accuracy(&plot, options, report)?;
     files.push(plot);
@@ -563,7 +504,7 @@ const COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
-fn plot_accuracy(path: &Path, options: &Seed001Options, report: &Seed001Report) -> Result<(), Seed001Error> {
+fn plot_accuracy(path: &Path, options: &Seed001Options, report: &Seed001Report) -> Result<()> {
     let (width, height) = (1000u32, 600u32);
     let episodes = options.episodes;
     // The mean over seeds of each cell's rolling accuracy.
@@ -649,17 +590,22 @@ pub struct Seed001Args {
     /// Only the cells of this task (`touch_any` or `touch_front`).
     #[arg(long)]
     pub task: Option<String>,
-    /// Where `tasks/touch_*.ron` and `rewards/seed001/*.ron` are.
+    /// Where `tasks/touch_*.ron`, `rewards/seed001/*.ron` and `grids/seed001/*.ron` are.
     #[arg(long, default_value = "scenarios")]
     pub scenarios: PathBuf,
+    /// Delete an earlier study's results in `--out` and start over (by default finished runs of the
+    /// same configuration are kept, so an interrupted study continues where it stopped).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// Runs the study and prints its table.
-pub fn run_cli(args: &Seed001Args) -> Result<(), Seed001Error> {
+pub fn run_cli(args: &Seed001Args) -> Result<()> {
     let options = Seed001Options {
         seeds: args.seeds,
         episodes: args.episodes,
         jobs: args.jobs,
+        overwrite: args.overwrite,
         agent: args.agent.clone().unwrap_or_else(|| {
             PathBuf::from(if args.pixels {
                 "agents/seed001/cnn.ron"

@@ -13,8 +13,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::ReproError;
+use crate::files::write_atomic;
 use crate::grid::{RunResult, collect_results};
-use crate::report::{median, write_atomic};
+use crate::report::median;
 
 /// `robobo-lab repro seed002`.
 #[derive(Debug, Clone, clap::Args)]
@@ -233,37 +234,14 @@ fn median_of(mut values: Vec<f64>) -> f64 {
 
 /// The `mean_loss` column of a run's `episodes.csv`, one value per episode (NaN where no update happened).
 fn read_losses(run_dir: &Path) -> Result<Vec<f64>, ReproError> {
-    let path = run_dir.join("episodes.csv");
-    let located = |message: String| ReproError::Options(format!("{}: {message}", path.display()));
-    let mut reader = csv::Reader::from_path(&path).map_err(|e| located(e.to_string()))?;
-    let column = reader
-        .headers()
-        .map_err(|e| located(e.to_string()))?
+    Ok(crate::grid::read_episodes(run_dir)?
         .iter()
-        .position(|h| h == "mean_loss")
-        .ok_or_else(|| located("no `mean_loss` column".into()))?;
-    let mut losses = Vec::new();
-    for (i, record) in reader.records().enumerate() {
-        let record = record.map_err(|e| located(e.to_string()))?;
-        let cell = record.get(column).unwrap_or("");
-        let value = cell
-            .parse::<f64>()
-            .map_err(|_| located(format!("row {}: mean_loss {cell:?} is not a number", i + 2)))?;
-        losses.push(value);
-    }
-    Ok(losses)
+        .map(|r| r.mean_loss)
+        .collect())
 }
 
 fn csv_bytes<T: Serialize>(rows: &[T]) -> Result<Vec<u8>, ReproError> {
-    let mut writer = csv::Writer::from_writer(Vec::new());
-    for row in rows {
-        writer
-            .serialize(row)
-            .map_err(|e| ReproError::Options(format!("CSV: {e}")))?;
-    }
-    writer
-        .into_inner()
-        .map_err(|e| ReproError::Options(format!("CSV: {e}")))
+    crate::files::csv_bytes(rows).map_err(|e| ReproError::Options(format!("CSV: {e}")))
 }
 
 fn cell(value: Option<f64>) -> String {

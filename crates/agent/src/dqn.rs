@@ -1,12 +1,15 @@
-//! The agent: epsilon-greedy acting, the replay buffer, the training schedule and the episode driver.
+//! The agent: epsilon-greedy acting, the replay buffer and the training schedule; its episodes are played by
+//! the one episode loop ([`crate::episode::play_episode`]).
 
-use std::time::{Duration, Instant};
+use std::ops::ControlFlow;
+use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::{DqnConfig, TargetUpdate};
 use crate::env::{EnvStep, Environment};
+use crate::episode::{Controller, play_episode};
 use crate::error::Error;
 use crate::learner::Learner;
 use crate::network::{Activations, Architecture, argmax, forward_one};
@@ -147,7 +150,6 @@ pub struct Dqn {
     pub(crate) decay_steps: u64,
     updates: u64,
     scratch: [Vec<f32>; 2],
-    current_observation: Vec<f32>,
     batch_acts: Activations,
     /// A batch of one, for acting on images (the MLP on flat observations acts through
     /// [`forward_one`]).
@@ -262,7 +264,6 @@ impl Dqn {
             decay_steps: 0,
             updates: 0,
             scratch: [vec![0.0; widest], vec![0.0; widest]],
-            current_observation: vec![0.0; observation_len],
             batch_acts: Activations::new(&arch, 0),
             one_acts: Activations::new(&arch, usize::from(arch.image().is_some())),
             learner: Learner::new(arch, params, &config),
@@ -500,99 +501,107 @@ impl Dqn {
         Ok(())
     }
 
-    /// Runs one training episode in `env`, reset with `seed`: epsilon-greedy acting, storing every
-    /// transition, learning on schedule. The environment must end every episode (terminated or
-    /// truncated). Afterwards `env` still holds the episode's final state for the caller's metrics.
-    pub fn run_episode<E: Environment>(&mut self, env: &mut E, seed: u64) -> Result<EpisodeReport, Error> {
+    /// Plays one episode of `env` from `seed` through the one episode loop ([`play_episode`]): in
+    /// [`Mode::Train`] epsilon-greedy, storing every transition and learning on schedule (the episode
+    /// counts as a training episode); in [`Mode::Greedy`] greedy, without exploring or learning (the
+    /// agent's state is unchanged). `watch` sees the environment after the reset and after every step, and
+    /// may stop the episode early. The environment must end every episode (terminated or truncated).
+    /// Afterwards `env` still holds the episode's final state for the caller's metrics.
+    pub fn play<E: Environment>(
+        &mut self,
+        env: &mut E,
+        seed: u64,
+        mode: Mode,
+        watch: impl FnMut(&E) -> ControlFlow<()>,
+    ) -> Result<EpisodeReport, Error> {
         self.check_env(env)?;
-        let start = Instant::now();
-        env.reset(seed).map_err(|e| Error::environment("reset", e))?;
-        let epsilon = self.epsilon();
-        let (mut steps, mut episode_return, mut loss_sum, mut updates) = (0u64, 0.0f64, 0.0f64, 0u64);
-        let mut current = std::mem::take(&mut self.current_observation);
-        let outcome = loop {
-            let observation = env.observation();
-            if let Err(e) = self.check_observation(observation) {
-                break Err(e);
+        let (played, epsilon, episode) = match mode {
+            Mode::Train => {
+                let epsilon = self.epsilon();
+                let played = play_episode(env, seed, &mut Learning(self), watch)?;
+                self.episodes += 1;
+                (played, epsilon, self.episodes - 1)
             }
-            current.clear();
-            current.extend_from_slice(observation);
-            let epsilon = self.epsilon();
-            let action = match self.act_with_epsilon(&current, epsilon) {
-                Ok(a) => a,
-                Err(e) => break Err(e),
-            };
-            let step = match env.step(action) {
-                Ok(s) => s,
-                Err(e) => break Err(Error::environment("step", e)),
-            };
-            steps += 1;
-            episode_return += step.reward as f64;
-            match self.observe(&current, action, step, env.observation()) {
-                Ok((sum, count)) => {
-                    loss_sum += sum;
-                    updates += count;
-                }
-                Err(e) => break Err(e),
-            }
-            if step.terminated || step.truncated {
-                break Ok((step.terminated, step.truncated));
-            }
+            Mode::Greedy => (play_episode(env, seed, &mut Greedy(self), watch)?, 0.0, 0),
         };
-        self.current_observation = current;
-        let (terminated, truncated) = outcome?;
-        let report = EpisodeReport {
-            episode: self.episodes,
+        Ok(EpisodeReport {
+            episode,
             seed,
-            steps,
-            episode_return,
+            steps: played.steps,
+            episode_return: played.episode_return,
             epsilon,
-            mean_loss: (updates > 0).then(|| loss_sum / updates as f64),
-            updates,
-            terminated,
-            truncated,
-            wall_time: start.elapsed(),
+            mean_loss: played.mean_loss(),
+            updates: played.updates,
+            terminated: played.terminated,
+            truncated: played.truncated,
+            wall_time: played.wall_time,
             total_steps: self.total_steps,
-        };
-        self.episodes += 1;
-        Ok(report)
+        })
     }
 
-    /// One greedy episode per seed, without learning or exploring; the agent's state is unchanged.
+    /// The agent's greedy policy as a [`Controller`] for [`play_episode`], for an environment that
+    /// [`Dqn::play`] cannot take (one the caller adapts); it neither explores nor learns.
+    pub fn greedy(&mut self) -> Greedy<'_> {
+        Greedy(self)
+    }
+
+    /// One training episode ([`Dqn::play`] in [`Mode::Train`], watching nothing).
+    pub fn run_episode<E: Environment>(&mut self, env: &mut E, seed: u64) -> Result<EpisodeReport, Error> {
+        self.play(env, seed, Mode::Train, |_| ControlFlow::Continue(()))
+    }
+
+    /// One greedy episode per seed ([`Dqn::play`] in [`Mode::Greedy`]); each report's `episode` is its
+    /// position in `seeds`. The agent's state is unchanged.
     pub fn evaluate<E: Environment>(
         &mut self,
         env: &mut E,
         seeds: &[u64],
     ) -> Result<Vec<EpisodeReport>, Error> {
-        self.check_env(env)?;
         let mut reports = Vec::with_capacity(seeds.len());
         for (i, &seed) in seeds.iter().enumerate() {
-            let start = Instant::now();
-            env.reset(seed).map_err(|e| Error::environment("reset", e))?;
-            let (mut steps, mut episode_return) = (0u64, 0.0f64);
-            let (terminated, truncated) = loop {
-                let action = self.act_greedy(env.observation())?;
-                let step = env.step(action).map_err(|e| Error::environment("step", e))?;
-                steps += 1;
-                episode_return += step.reward as f64;
-                if step.terminated || step.truncated {
-                    break (step.terminated, step.truncated);
-                }
-            };
-            reports.push(EpisodeReport {
-                episode: i as u64,
-                seed,
-                steps,
-                episode_return,
-                epsilon: 0.0,
-                mean_loss: None,
-                updates: 0,
-                terminated,
-                truncated,
-                wall_time: start.elapsed(),
-                total_steps: self.total_steps,
-            });
+            let mut report = self.play(env, seed, Mode::Greedy, |_| ControlFlow::Continue(()))?;
+            report.episode = i as u64;
+            reports.push(report);
         }
         Ok(reports)
+    }
+}
+
+/// How [`Dqn::play`] acts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Epsilon-greedy at the current epsilon, learning from every step: a training episode.
+    Train,
+    /// The greedy policy, without exploring or learning.
+    Greedy,
+}
+
+/// The DQN as a learning [`Controller`]: epsilon-greedy actions, [`Dqn::observe`] on every step.
+struct Learning<'a>(&'a mut Dqn);
+
+impl Controller for Learning<'_> {
+    fn act(&mut self, observation: &[f32]) -> Result<usize, Error> {
+        let epsilon = self.0.epsilon();
+        self.0.act_with_epsilon(observation, epsilon)
+    }
+
+    fn learn(
+        &mut self,
+        observation: &[f32],
+        action: usize,
+        step: EnvStep,
+        next_observation: &[f32],
+    ) -> Result<(f64, u64), Error> {
+        self.0.observe(observation, action, step, next_observation)
+    }
+}
+
+/// The DQN's greedy policy as a [`Controller`] that does not learn ([`Dqn::greedy`]).
+#[derive(Debug)]
+pub struct Greedy<'a>(&'a mut Dqn);
+
+impl Controller for Greedy<'_> {
+    fn act(&mut self, observation: &[f32]) -> Result<usize, Error> {
+        self.0.act_greedy(observation)
     }
 }

@@ -7,8 +7,11 @@
 //! - [`Environment`]: the contract an environment implements (`reset(seed)`, `step(action)` returning
 //!   [`EnvStep`] with `terminated` and `truncated` kept apart: a truncated episode bootstraps).
 //! - [`DqnConfig`]: every setting, read from RON (`scenarios/agents/*.ron`), with documented defaults.
-//! - [`Dqn`]: the agent. [`Dqn::run_episode`] trains for one episode and returns an [`EpisodeReport`];
-//!   [`Dqn::evaluate`] plays greedy episodes over fixed seeds; [`Dqn::act_greedy`],
+//! - [`play_episode`]: the one episode loop (reset, act, step, learn) for any [`Controller`], with a
+//!   `watch` hook after the reset and every step (to record a frame, or stop early).
+//! - [`Dqn`]: the agent. [`Dqn::play`] plays one episode through that loop, training ([`Mode::Train`]) or
+//!   greedy ([`Mode::Greedy`]), and returns an [`EpisodeReport`]; [`Dqn::run_episode`] and
+//!   [`Dqn::evaluate`] are its two common uses; [`Dqn::act_greedy`],
 //!   [`Dqn::act_greedy_batch`] choose actions; [`Dqn::save`] / [`Dqn::load`] write and read checkpoints
 //!   (safetensors + RON).
 //! - [`CandleReference`]: the same update written the straightforward candle way, the yardstick the
@@ -69,6 +72,7 @@ mod config;
 mod conv;
 mod dqn;
 mod env;
+mod episode;
 mod error;
 mod kernels;
 mod learner;
@@ -86,8 +90,9 @@ mod tests;
 pub use checkpoint::{META_FILE, WEIGHTS_FILE};
 pub use config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
 pub use conv::ConvLayer;
-pub use dqn::{Dqn, EpisodeReport, MAX_AGENT_VALUES, check_size};
+pub use dqn::{Dqn, EpisodeReport, Greedy, MAX_AGENT_VALUES, Mode, check_size};
 pub use env::{EnvStep, Environment};
+pub use episode::{Controller, Played, UniformRandom, play_episode};
 pub use error::{Error, ErrorKind, Location};
 pub use reference::CandleReference;
 pub use replay::{Batch, ReplayBuffer, Transition};

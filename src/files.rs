@@ -1,13 +1,45 @@
-//! Atomic file writes: a reader (or `--resume` after a crash) sees either the old file or the whole new
-//! one, never a torn half.
+//! The runner's file helpers, one copy each: atomic writes and copies (a reader, or `--resume` after a
+//! crash, sees either the old file or the whole new one, never a torn half), the recognition and removal
+//! of a killed write's temporary files, and CSV tables from row structs.
 
 use std::fs;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use atomic_write_file::AtomicWriteFile;
 
-use super::error::ReportError;
+/// A file-system operation failed: which file, what was being done, and what the operating system said.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {operation} failed: {source}", path.display())]
+pub struct FileError {
+    /// The file or directory operated on.
+    pub path: PathBuf,
+    /// What was being done, e.g. `"rename the temporary file into place"`.
+    pub operation: &'static str,
+    /// The operating system's error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl FileError {
+    fn new(path: impl Into<PathBuf>, operation: &'static str, source: std::io::Error) -> Self {
+        FileError {
+            path: path.into(),
+            operation,
+            source,
+        }
+    }
+}
+
+/// `rows` as CSV text, the header from the row type's field names (the csv crate's `serialize`): every
+/// table the runner writes with a fixed set of columns goes through here.
+pub fn csv_bytes<T: serde::Serialize>(rows: &[T]) -> Result<Vec<u8>, csv::Error> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    for row in rows {
+        writer.serialize(row)?;
+    }
+    writer.into_inner().map_err(|e| csv::Error::from(e.into_error()))
+}
 
 /// Writes `contents` to `path` atomically: into a temporary file in the same directory, flushed to disk
 /// (`fsync`), then renamed over `path`, and the directory synced so that the rename survives a power
@@ -21,20 +53,20 @@ use super::error::ReportError;
 /// # let dir = std::env::temp_dir().join(format!("robobo-atomic-doc-{}", std::process::id()));
 /// # std::fs::create_dir_all(&dir).unwrap();
 /// let path = dir.join("summary.csv");
-/// robobo_lab::report::write_atomic(&path, b"task,reward\n")?;
+/// robobo_lab::files::write_atomic(&path, b"task,reward\n")?;
 /// assert_eq!(std::fs::read(&path)?, b"task,reward\n");
 /// # std::fs::remove_dir_all(&dir).unwrap();
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 ///
 /// # Errors
-/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ReportError> {
+/// A [`FileError`] naming the file and the step that failed.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), FileError> {
     // A dropped, uncommitted `AtomicWriteFile` removes its temporary file.
     let mut file =
-        AtomicWriteFile::open(path).map_err(|e| ReportError::io(path, "create the temporary file", e))?;
+        AtomicWriteFile::open(path).map_err(|e| FileError::new(path, "create the temporary file", e))?;
     file.write_all(contents)
-        .map_err(|e| ReportError::io(path, "write the temporary file", e))?;
+        .map_err(|e| FileError::new(path, "write the temporary file", e))?;
     commit(file, path)
 }
 
@@ -42,7 +74,7 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ReportError> {
 /// (it marks the file finished before renaming), so on failure the temporaries of `path` are removed
 /// here: a failed write leaves nothing behind. (A concurrent writer of the same path may lose its
 /// temporary too; its own commit then fails with an error, never a torn file.)
-fn commit(file: AtomicWriteFile, path: &Path) -> Result<(), ReportError> {
+fn commit(file: AtomicWriteFile, path: &Path) -> Result<(), FileError> {
     file.commit().map_err(|e| {
         if let (Some(dir), Some(name)) = (path.parent(), path.file_name()) {
             let dir = if dir.as_os_str().is_empty() {
@@ -59,7 +91,7 @@ fn commit(file: AtomicWriteFile, path: &Path) -> Result<(), ReportError> {
                 }
             }
         }
-        ReportError::io(path, "sync and rename the temporary file into place", e)
+        FileError::new(path, "sync and rename the temporary file into place", e)
     })
 }
 
@@ -68,13 +100,13 @@ fn commit(file: AtomicWriteFile, path: &Path) -> Result<(), ReportError> {
 /// self) or a whole copy, never a torn one, even when the copying process is killed.
 ///
 /// # Errors
-/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) naming the file and the step that failed.
-pub fn copy_atomic(from: &Path, to: &Path) -> Result<(), ReportError> {
-    let mut source = fs::File::open(from).map_err(|e| ReportError::io(from, "open the file to copy", e))?;
+/// A [`FileError`] naming the file and the step that failed.
+pub fn copy_atomic(from: &Path, to: &Path) -> Result<(), FileError> {
+    let mut source = fs::File::open(from).map_err(|e| FileError::new(from, "open the file to copy", e))?;
     let mut file =
-        AtomicWriteFile::open(to).map_err(|e| ReportError::io(to, "create the temporary file", e))?;
+        AtomicWriteFile::open(to).map_err(|e| FileError::new(to, "create the temporary file", e))?;
     std::io::copy(&mut source, &mut file)
-        .map_err(|e| ReportError::io(to, "copy into the temporary file", e))?;
+        .map_err(|e| FileError::new(to, "copy into the temporary file", e))?;
     commit(file, to)
 }
 
@@ -84,19 +116,19 @@ pub fn copy_atomic(from: &Path, to: &Path) -> Result<(), ReportError> {
 /// removed.
 ///
 /// # Errors
-/// [`ReportErrorKind::Io`](super::ReportErrorKind::Io) when `dir` cannot be listed or a file removed.
-pub fn remove_temporaries(dir: &Path) -> Result<usize, ReportError> {
+/// A [`FileError`] when `dir` cannot be listed or a file removed.
+pub fn remove_temporaries(dir: &Path) -> Result<usize, FileError> {
     let entries = match fs::read_dir(dir) {
         Ok(entries) => entries,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
-        Err(e) => return Err(ReportError::io(dir, "list the directory", e)),
+        Err(e) => return Err(FileError::new(dir, "list the directory", e)),
     };
     let mut removed = 0;
     for entry in entries {
-        let entry = entry.map_err(|e| ReportError::io(dir, "list the directory", e))?;
+        let entry = entry.map_err(|e| FileError::new(dir, "list the directory", e))?;
         if is_temporary(&entry.file_name()) && entry.path().is_file() {
             fs::remove_file(entry.path())
-                .map_err(|e| ReportError::io(entry.path(), "remove a leftover temporary file", e))?;
+                .map_err(|e| FileError::new(entry.path(), "remove a leftover temporary file", e))?;
             removed += 1;
         }
     }
@@ -121,14 +153,13 @@ pub(crate) fn is_temporary(name: &std::ffi::OsStr) -> bool {
 }
 
 /// Creates `dir` and its parents if missing.
-pub(crate) fn create_dir(dir: &Path) -> Result<(), ReportError> {
-    fs::create_dir_all(dir).map_err(|e| ReportError::io(dir, "create the directory", e))
+pub(crate) fn create_dir(dir: &Path) -> Result<(), FileError> {
+    fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "create the directory", e))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::ReportErrorKind;
     use std::path::PathBuf;
 
     fn scratch(name: &str) -> PathBuf {
@@ -163,12 +194,9 @@ mod tests {
         let dir = scratch("missing");
         let path = dir.join("no_such_dir").join("a.csv");
         let err = write_atomic(&path, b"x").unwrap_err();
-        let ReportErrorKind::Io {
+        let FileError {
             path: at, operation, ..
-        } = err.kind()
-        else {
-            panic!("{err}")
-        };
+        } = &err;
         assert_eq!(*operation, "create the temporary file");
         assert_eq!(at, &path);
         assert!(err.to_string().contains("no_such_dir/a.csv"), "{err}");
@@ -185,8 +213,8 @@ mod tests {
         fs::write(target.join("keep"), b"k").unwrap();
         let err = write_atomic(&target, b"x").unwrap_err();
         assert!(matches!(
-            err.kind(),
-            ReportErrorKind::Io {
+            err,
+            FileError {
                 operation: "sync and rename the temporary file into place",
                 ..
             }
