@@ -5,10 +5,11 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{ErrorKind, SimError};
 use crate::geometry::{Vec2, wrap_angle};
+use crate::kind::StepFacts;
 use crate::robot;
 use crate::sensors::{CameraFeatures, CameraImage, SceneItem, gather_scene, ir_readings};
 use crate::signals::{NUM_SIGNALS, SIGNAL_NAMES, idx};
-use crate::task::{IrNoise, Layout, ObservationPart, Task, TaskKind};
+use crate::task::{IrNoise, Layout, ObservationPart, Task};
 use crate::world::{BlockContact, World, draw_layout};
 
 /// What one [`Env::step`] reports; the observation and signals are read from the env.
@@ -74,8 +75,8 @@ pub struct Env {
     last_action: Option<usize>,
     metrics: EpisodeMetrics,
     diagonal: f64,
-    /// A touch task's outcome so far: whether the goal contact happened.
-    touch_success: bool,
+    /// The task's success so far (a touch task: whether the goal contact happened).
+    success: bool,
 }
 
 impl Env {
@@ -117,7 +118,7 @@ impl Env {
             last_action: None,
             metrics: zero_metrics(),
             diagonal: task.arena_size * std::f64::consts::SQRT_2,
-            touch_success: false,
+            success: false,
         };
         env.reset(0);
         Ok(env)
@@ -143,7 +144,7 @@ impl Env {
         self.last_action = None;
         self.metrics = zero_metrics();
         self.metrics.delivered = self.world.delivered();
-        self.touch_success = false;
+        self.success = false;
         self.sense();
         if let Some((frames, height, width)) = self.task.pixel_shape() {
             // Every stacked frame starts as the first image.
@@ -224,18 +225,13 @@ impl Env {
         self.update_signals(speed, f64::from(moved.length()), collided, food_collected);
         self.update_touch_signals(contact, wall_hit);
 
-        let terminated = match self.task.kind {
-            TaskKind::Avoid => false,
-            TaskKind::Collect => self.world.food.iter().all(|f| !f.alive),
-            TaskKind::PushHome => self.metrics.delivered,
-            TaskKind::TouchAny | TaskKind::TouchFront => {
-                self.touch_success = match self.task.kind {
-                    TaskKind::TouchAny => contact.is_some(),
-                    _ => contact == Some(BlockContact::Front),
-                };
-                contact.is_some() || collided
-            }
+        let facts = StepFacts {
+            contact,
+            collided,
+            all_food_collected: self.world.food.iter().all(|f| !f.alive),
+            delivered: self.metrics.delivered,
         };
+        let terminated = self.task.kind.rules().step(&facts, &mut self.success);
         let truncated = !terminated && self.metrics.steps >= self.task.time_limit;
         self.done = terminated || truncated;
         Ok(StepResult {
@@ -295,12 +291,7 @@ impl Env {
     /// The current episode's task metrics.
     pub fn episode_metrics(&self) -> EpisodeMetrics {
         let mut m = self.metrics;
-        m.primary = match self.task.kind {
-            TaskKind::Avoid => m.distance_without_collision,
-            TaskKind::Collect => f64::from(m.food_collected),
-            TaskKind::PushHome => f64::from(u8::from(m.delivered)),
-            TaskKind::TouchAny | TaskKind::TouchFront => f64::from(u8::from(self.touch_success)),
-        };
+        m.primary = self.task.kind.rules().primary(&m, self.success);
         m
     }
 

@@ -61,6 +61,8 @@ mod env;
 mod error;
 mod geometry;
 mod grasp;
+mod kind;
+mod placement;
 mod render;
 mod robot;
 mod sensors;

@@ -9,11 +9,9 @@ use rapier2d::prelude::{
 };
 
 use crate::geometry::{Obb, Vec2};
+use crate::placement::{CELL, cell_centres, cells_per_side};
 use crate::robot;
 use crate::task::{StartHeading, Task};
-
-/// Side of a placement cell for obstacles and food (m).
-pub(crate) const CELL: f64 = 0.25;
 
 const WALL_THICKNESS: f32 = 0.2;
 /// The robot touches a wall or obstacle when it is closer than this (m).
@@ -55,32 +53,6 @@ pub(crate) struct World {
     /// The target area (axis-aligned).
     pub target: Option<Obb>,
     pub pusher: bool,
-}
-
-/// The number of placement cells outside the start's clear circle.
-pub(crate) fn free_cell_count(arena_size: f64, clear_radius: f64) -> usize {
-    cell_centres(arena_size)
-        .into_iter()
-        .filter(|c| f64::from(c.length()) > clear_radius + 0.5 * CELL)
-        .count()
-}
-
-fn cells_per_side(arena_size: f64) -> usize {
-    ((arena_size / CELL).floor() as usize).max(1)
-}
-
-fn cell_centres(arena_size: f64) -> Vec<Vec2> {
-    let n = cells_per_side(arena_size);
-    let side = arena_size / n as f64;
-    let mut centres = Vec::with_capacity(n * n);
-    for j in 0..n {
-        for i in 0..n {
-            let x = -arena_size / 2.0 + (i as f64 + 0.5) * side;
-            let y = -arena_size / 2.0 + (j as f64 + 0.5) * side;
-            centres.push(Vec2::new(x as f32, y as f32));
-        }
-    }
-    centres
 }
 
 fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
