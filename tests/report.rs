@@ -8,14 +8,14 @@ use std::path::{Path, PathBuf};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robobo_lab::report::{
-    OVERVIEW_TITLE_HEIGHT, PlotOptions, ReportErrorKind, ReportOptions, RunSeries, SUMMARY_CSV_COLUMNS,
-    gif_path, write_report,
+    Metric, OVERVIEW_TITLE_HEIGHT, PlotOptions, ReportErrorKind, ReportOptions, RunSeries,
+    SUMMARY_CSV_COLUMNS, Secondary, gif_path, write_report,
 };
 
-const TASKS: [(&str, &str); 3] = [
-    ("avoid", "distance_without_collision_m"),
-    ("collect", "food_collected"),
-    ("push_home", "delivered"),
+const TASKS: [(&str, &str, &str); 3] = [
+    ("avoid", "distance_without_collision", "m"),
+    ("collect", "food_collected", "blocks"),
+    ("push_home", "delivered", "0/1"),
 ];
 const REWARDS: [&str; 3] = ["ground_truth", "observation", "state_machine"];
 
@@ -31,7 +31,7 @@ fn best_reward(task: &str) -> &'static str {
 /// Noisy rising learning curves: the best reward of a task climbs to 3, the others to 1.
 fn synthetic_runs(seeds: u64, episodes: usize) -> Vec<RunSeries> {
     let mut runs = Vec::new();
-    for (task, metric) in TASKS {
+    for (task, metric, unit) in TASKS {
         for reward in REWARDS {
             for seed in 0..seeds {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed * 1000 + runs.len() as u64);
@@ -44,9 +44,13 @@ fn synthetic_runs(seeds: u64, episodes: usize) -> Vec<RunSeries> {
                     task: task.into(),
                     reward: reward.into(),
                     seed,
-                    metric_name: metric.into(),
+                    metric: Metric::new(metric, unit),
                     per_episode,
                     final_metric: top + rng.random_range(-0.2..0.2),
+                    secondary: Secondary {
+                        collisions_per_episode: seed as f64,
+                        steps_to_deliver: (task == "push_home").then(|| vec![Some(10 + seed as u32), None]),
+                    },
                 });
             }
         }
@@ -98,12 +102,15 @@ fn a_synthetic_grid_gives_a_complete_report() {
     assert_eq!(lines.next().unwrap(), SUMMARY_CSV_COLUMNS.join(","));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 9);
+    let col = |name: &str| SUMMARY_CSV_COLUMNS.iter().position(|c| *c == name).unwrap();
     for row in &rows {
         assert_eq!(row.len(), SUMMARY_CSV_COLUMNS.len(), "{row:?}");
-        assert_eq!(row[3], "4", "four seeds: {row:?}");
+        assert_eq!(row[col("n_seeds")], "4", "four seeds: {row:?}");
         let is_best = row[1] == best_reward(row[0]);
+        let unit = TASKS.iter().find(|t| t.0 == row[0]).unwrap().2;
+        assert_eq!(row[col("metric_unit")], unit, "{row:?}");
         assert_eq!(
-            (row[11], row[12]),
+            (row[col("winner")], row[col("clear_winner")]),
             if is_best {
                 ("true", "true")
             } else {
@@ -111,8 +118,11 @@ fn a_synthetic_grid_gives_a_complete_report() {
             },
             "{row:?}"
         );
-        let mean: f64 = row[4].parse().unwrap();
-        let (low, high): (f64, f64) = (row[9].parse().unwrap(), row[10].parse().unwrap());
+        let mean: f64 = row[col("mean")].parse().unwrap();
+        let (low, high): (f64, f64) = (
+            row[col("ci95_low")].parse().unwrap(),
+            row[col("ci95_high")].parse().unwrap(),
+        );
         assert!(low <= mean && mean <= high, "{row:?}");
         let expected = if is_best { 3.0 } else { 1.0 };
         assert!((mean - expected).abs() < 0.2, "{row:?}");
@@ -124,15 +134,25 @@ fn a_synthetic_grid_gives_a_complete_report() {
     let md = fs::read_to_string(dir.join("summary.md")).unwrap();
     assert_eq!(md.matches("(winner)").count(), 3);
     assert!(
-        md.contains("## avoid: distance without collision (`distance_without_collision_m`, m)"),
+        md.contains("## avoid: distance without collision (`distance_without_collision`, m)"),
         "{md}"
+    );
+    // The secondary metrics are rendered from the same summary into both summary.md and report.html:
+    // collisions per episode = the mean over seeds 0..4 of `seed`, deliveries only where a block is.
+    assert!(md.contains("### push_home"), "{md}");
+    assert!(md.contains("| ground_truth | 4 | 1.50 | 4/8 | 12 |"), "{md}");
+    assert!(md.contains("| ground_truth | 4 | 1.50 |\n"), "{md}");
+    let html = fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(
+        html.contains("<tr><td>ground_truth</td><td>4</td><td>1.50</td><td>4/8</td><td>12</td></tr>"),
+        "{html}"
     );
     assert!(md.contains("ground_truth wins avoid (mean "), "{md}");
 
     // PNGs decode and have the promised size.
     let options = PlotOptions::default();
     assert_eq!(files.plots.per_task.len(), 3);
-    for ((task, path), (expected, _)) in files.plots.per_task.iter().zip(TASKS) {
+    for ((task, path), (expected, _, _)) in files.plots.per_task.iter().zip(TASKS) {
         assert_eq!(task, expected);
         assert_eq!(
             path,

@@ -204,4 +204,28 @@ pub struct RunResult {
     pub total_steps: u64,
     /// Wall time of the whole run (s).
     pub wall_s: f64,
+    /// Whether the task has a block to deliver (a target area): then `eval_steps_to_deliver` is a
+    /// secondary metric. Absent in results written before it existed: then whether any episode
+    /// delivered.
+    #[serde(default)]
+    pub can_deliver: bool,
+}
+
+impl RunResult {
+    /// The run as the report takes it: plain data, the metric with its unit, the secondary metrics.
+    pub fn series(&self) -> crate::report::RunSeries {
+        let delivers = self.can_deliver || self.eval_steps_to_deliver.iter().any(Option::is_some);
+        crate::report::RunSeries {
+            task: self.task.clone(),
+            reward: self.reward.clone(),
+            seed: self.seed,
+            metric: crate::report::Metric::new(&self.metric, &self.metric_unit),
+            per_episode: self.training_metric.clone(),
+            final_metric: self.final_metric,
+            secondary: crate::report::Secondary {
+                collisions_per_episode: self.eval_collisions,
+                steps_to_deliver: delivers.then(|| self.eval_steps_to_deliver.clone()),
+            },
+        }
+    }
 }

@@ -59,79 +59,9 @@ pub fn collect_results(dirs: &[PathBuf]) -> Result<Vec<RunResult>> {
 /// Writes the report of `results` into `out`: `summary.csv`, `summary.md`, the learning curves, the
 /// overview and `report.html` (which shows the GIFs under `out/gifs/`).
 pub fn write_report(out: &Path, results: &[RunResult]) -> Result<()> {
-    let series: Vec<RunSeries> = results
-        .iter()
-        .map(|r| RunSeries {
-            task: r.task.clone(),
-            reward: r.reward.clone(),
-            seed: r.seed,
-            metric_name: if r.metric_unit == "m" {
-                format!("{}_m", r.metric)
-            } else {
-                r.metric.clone()
-            },
-            per_episode: r.training_metric.clone(),
-            final_metric: r.final_metric,
-        })
-        .collect();
+    let series: Vec<RunSeries> = results.iter().map(RunResult::series).collect();
     crate::report::write_report(out, &series, &ReportOptions::default())?;
-    // The task metrics besides the primary one (collisions for every task, time to deliver for push_home)
-    // follow the primary table in summary.md.
-    let path = out.join("summary.md");
-    let mut text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    text.push_str(&secondary_metrics_markdown(results));
-    crate::files::write_atomic(&path, text.as_bytes())?;
     Ok(())
-}
-
-/// The secondary task metrics of every cell, from the greedy evaluation episodes, as Markdown: collisions
-/// per episode (lower is better), and for tasks where a block can be delivered, the delivery rate and the
-/// median step of delivery over the episodes that delivered.
-pub fn secondary_metrics_markdown(results: &[RunResult]) -> String {
-    let mut tasks: Vec<&str> = results.iter().map(|r| r.task.as_str()).collect();
-    tasks.sort();
-    tasks.dedup();
-    let mut md = String::from(
-        "\n## Secondary task metrics (greedy evaluation)\n\nCollisions: agent steps in contact with a wall or \
-         obstacle, per episode, mean over seeds (lower is better). Steps to deliver: median over the \
-         evaluation episodes that delivered (lower is better).\n",
-    );
-    for task in tasks {
-        let runs: Vec<&RunResult> = results.iter().filter(|r| r.task == task).collect();
-        let delivers = runs
-            .iter()
-            .any(|r| r.eval_steps_to_deliver.iter().any(Option::is_some))
-            || task.contains("push");
-        md.push_str(&format!(
-            "\n### {task}\n\n| reward | seeds | collisions / episode |"
-        ));
-        md.push_str(if delivers {
-            " delivered | steps to deliver |\n| --- | ---: | ---: | ---: | ---: |\n"
-        } else {
-            "\n| --- | ---: | ---: |\n"
-        });
-        let mut rewards: Vec<&str> = runs.iter().map(|r| r.reward.as_str()).collect();
-        rewards.sort();
-        rewards.dedup();
-        for reward in rewards {
-            let cell: Vec<&&RunResult> = runs.iter().filter(|r| r.reward == reward).collect();
-            let collisions = cell.iter().map(|r| r.eval_collisions).sum::<f64>() / cell.len() as f64;
-            md.push_str(&format!("| {reward} | {} | {collisions:.2} |", cell.len()));
-            if delivers {
-                let episodes: Vec<Option<u32>> = cell
-                    .iter()
-                    .flat_map(|r| r.eval_steps_to_deliver.iter().copied())
-                    .collect();
-                let mut steps: Vec<f64> = episodes.iter().flatten().map(|&s| f64::from(s)).collect();
-                steps.sort_by(f64::total_cmp);
-                let median =
-                    crate::report::median(&steps).map_or_else(|| "-".to_string(), |m| format!("{m:.0}"));
-                md.push_str(&format!(" {}/{} | {median} |", steps.len(), episodes.len()));
-            }
-            md.push('\n');
-        }
-    }
-    md
 }
 
 /// What [`merge`] did.

@@ -339,6 +339,7 @@ pub fn execute(setup: &RunSetup, dir: &Path, gif: Option<&Path>, started: Instan
         episodes: setup.episodes,
         total_steps,
         wall_s: started.elapsed().as_secs_f64(),
+        can_deliver: setup.task.target.is_some(),
     };
     let json = serde_json::to_vec_pretty(&result).map_err(|e| Error::Invalid(format!("{id}: {e}")))?;
     write_atomic(&dir.join("result.json"), &json)?;

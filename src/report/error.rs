@@ -66,6 +66,14 @@ pub enum ReportErrorKind {
         /// The encoder's message.
         message: String,
     },
+    /// Serialising a table as CSV failed.
+    #[error("{}: writing the table failed: {message}", path.display())]
+    Table {
+        /// The table being written.
+        path: PathBuf,
+        /// The CSV writer's message.
+        message: String,
+    },
     /// The embedded font could not be loaded (a corrupt build).
     #[error("the embedded plot font assets/fonts/DejaVuSans.ttf could not be parsed")]
     Font,

@@ -60,10 +60,9 @@ fn render(
     );
     for winner in &summary.winners {
         let task = winner.task.as_str();
-        let metric = summary
-            .cells_of(task)
-            .next()
-            .map_or("", |c| c.metric_name.as_str());
+        let Some(metric) = summary.cells_of(task).next().map(|c| &c.metric) else {
+            continue;
+        };
         let (label, unit) = metric_label(metric);
         let unit = unit.map(|u| format!(", {u}")).unwrap_or_default();
         let _ = writeln!(
@@ -71,7 +70,7 @@ fn render(
             "<section>\n<h2>{}: {} <code>({}{})</code></h2>",
             escape(task),
             escape(&label),
-            escape(metric),
+            escape(&metric.name),
             escape(&unit)
         );
         out.push_str(
@@ -102,6 +101,7 @@ fn render(
             "</table>\n<p class=\"verdict\">{}</p>",
             escape(&winner.verdict())
         );
+        secondary_table(&mut out, summary, task);
         if let Some((_, png)) = plots.per_task.iter().find(|(t, _)| t == task) {
             let href = relative_link(dir, png)?;
             let _ = writeln!(
@@ -209,6 +209,42 @@ fn escape(text: &str) -> String {
         }
     }
     out
+}
+
+/// The task's secondary metrics (collisions, and deliveries where a block can be delivered), from the
+/// same [`Summary`] as `summary.md`'s table.
+fn secondary_table(out: &mut String, summary: &Summary, task: &str) {
+    let cells: Vec<_> = summary.secondary_of(task).collect();
+    let delivers = cells.iter().any(|c| c.delivered.is_some());
+    out.push_str(
+        "<table class=\"secondary\">\n<tr><th>reward</th><th>seeds</th><th>collisions / episode</th>",
+    );
+    out.push_str(if delivers {
+        "<th>delivered</th><th>steps to deliver (median)</th></tr>\n"
+    } else {
+        "</tr>\n"
+    });
+    for c in cells {
+        let _ = write!(
+            out,
+            "<tr><td>{}</td><td>{}</td><td>{:.2}</td>",
+            escape(&c.reward),
+            c.seeds,
+            c.collisions_per_episode
+        );
+        if delivers {
+            let (done, all) = c.delivered.unwrap_or((0, 0));
+            let median = c
+                .median_steps_to_deliver
+                .map_or_else(|| "-".to_string(), |m| format!("{m:.0}"));
+            let _ = write!(out, "<td>{done}/{all}</td><td>{median}</td>");
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str(
+        "</table>\n<p>Secondary task metrics of the greedy evaluation: collisions (agent steps in \
+                   contact with a wall or obstacle) per episode, mean over seeds; lower is better.</p>\n",
+    );
 }
 
 #[cfg(test)]

@@ -1,12 +1,15 @@
 //! Reports on finished grid runs: files a person can open.
 //!
-//! The input is plain data, one [`RunSeries`] per finished run (the task metric of each training
-//! episode and of the final greedy evaluation); nothing here knows the simulator, the reward machines
-//! or the agent. [`write_report`] writes everything into one directory:
+//! The input is plain data, one [`RunSeries`] per finished run (the task's primary [`Metric`], with its
+//! unit, per training episode and of the final greedy evaluation, and the [`Secondary`] metrics of that
+//! evaluation); nothing here knows the simulator, the reward machines or the agent. [`summarise`] turns
+//! the runs into one [`Summary`], from which `summary.csv`, `summary.md` and `report.html` are all
+//! rendered. [`write_report`] writes everything into one directory:
 //!
 //! - `summary.csv` and `summary.md` ([`summarise`], [`write_summary`]): per cell (task x reward
 //!   function) the final metric's mean, interquartile mean and percentile bootstrap 95% interval over
-//!   seeds, and the winner of each task, with a verdict on whether the intervals overlap;
+//!   seeds, and the winner of each task, with a verdict on whether the intervals overlap; then each
+//!   cell's secondary metrics (collisions, deliveries);
 //! - `plots/learning_curve_<task>.png` and `plots/overview.png` ([`plot_learning_curves`]), drawn with
 //!   an embedded font so they render on a machine without fonts;
 //! - `report.html` ([`write_html`]): the tables, the plots and each cell's GIF (`gifs/<task>__<reward>.gif`,
@@ -15,15 +18,16 @@
 //! Every file is written with [`crate::files::write_atomic`], as every other output of the runner.
 //!
 //! ```
-//! use robobo_lab::report::{ReportOptions, RunSeries, write_report};
+//! use robobo_lab::report::{Metric, ReportOptions, RunSeries, Secondary, write_report};
 //! # let dir = std::env::temp_dir().join(format!("robobo-report-doc-{}", std::process::id()));
 //! let run = |reward: &str, seed, last| RunSeries {
 //!     task: "collect".into(),
 //!     reward: reward.into(),
 //!     seed,
-//!     metric_name: "food_collected".into(),
+//!     metric: Metric::new("food_collected", "blocks"),
 //!     per_episode: vec![0.0, 1.0, last],
 //!     final_metric: last,
+//!     secondary: Secondary { collisions_per_episode: 0.5, steps_to_deliver: None },
 //! };
 //! let runs = [run("observation", 0, 4.0), run("observation", 1, 6.0), run("ground_truth", 0, 1.0)];
 //! let files = write_report(&dir, &runs, &ReportOptions::default())?;
@@ -52,11 +56,11 @@ pub(crate) use self::plot::{Area as PlotArea, draw_legend, render_png};
 pub use self::plot::{
     BAND_DESCRIPTION, LearningCurvePlots, OVERVIEW_TITLE_HEIGHT, PlotOptions, plot_learning_curves,
 };
-pub use self::runs::RunSeries;
+pub use self::runs::{Metric, RunSeries, Secondary};
 pub use self::stats::{ConfidenceInterval, bootstrap_mean_ci, interquartile_mean, mean, median};
 pub use self::summary::{
-    BOOTSTRAP_RESAMPLES, CONFIDENCE, CellSummary, SUMMARY_CSV_COLUMNS, Summary, SummaryFiles, TaskWinner,
-    summarise, write_summary,
+    BOOTSTRAP_RESAMPLES, CONFIDENCE, CellSummary, SUMMARY_CSV_COLUMNS, SecondaryCell, Summary, SummaryFiles,
+    TaskWinner, summarise, write_summary,
 };
 
 /// What [`write_report`] needs beyond the runs.

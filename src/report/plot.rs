@@ -10,7 +10,7 @@ use plotters::prelude::*;
 
 use super::error::{ReportError, ReportErrorKind};
 use super::font::{FAMILY, ensure_registered};
-use super::runs::{CellKey, RunSeries, group_by_cell, metric_label};
+use super::runs::{CellKey, Metric, RunSeries, group_by_cell, metric_label};
 use super::stats::{moving_average, quantile_sorted};
 use crate::files::{create_dir, write_atomic};
 
@@ -117,7 +117,7 @@ pub fn plot_learning_curves(
 /// One task's smoothed curves.
 struct TaskCurves {
     name: String,
-    metric_name: String,
+    metric: Metric,
     window: usize,
     episodes: usize,
     /// Every per-episode value is 0 or 1 (a success flag): its moving average is a success rate.
@@ -147,7 +147,7 @@ fn task_curves(cells: &BTreeMap<CellKey, Vec<&RunSeries>>, window: Option<usize>
             let auto = ((episodes as f64 / 10.0).round() as usize).clamp(1, 50);
             tasks.push(TaskCurves {
                 name: task.clone(),
-                metric_name: runs[0].metric_name.clone(),
+                metric: runs[0].metric.clone(),
                 window: window.unwrap_or(auto).max(1),
                 episodes,
                 binary: true,
@@ -214,7 +214,7 @@ fn y_description(task: &TaskCurves) -> String {
 
 /// The metric with its unit, or "success rate" for a 0/1 metric.
 fn short_y_description(task: &TaskCurves) -> String {
-    let (label, unit) = metric_label(&task.metric_name);
+    let (label, unit) = metric_label(&task.metric);
     match unit {
         _ if task.binary => format!("{label} (success rate)"),
         Some(unit) => format!("{label} ({unit})"),
@@ -243,7 +243,7 @@ pub(crate) type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
 fn draw_task(root: &Area<'_>, task: &TaskCurves, colour: &dyn Fn(&str) -> RGBColor) -> DrawResult {
     root.fill(&WHITE)?;
-    let (label, _) = metric_label(&task.metric_name);
+    let (label, _) = metric_label(&task.metric);
     let (x0, x1) = x_axis(task.episodes);
     let (y0, y1) = y_axis(task.y_range);
     let mut chart = ChartBuilder::on(root)
@@ -437,7 +437,8 @@ mod tests {
             task: task.into(),
             reward: reward.into(),
             seed,
-            metric_name: "distance_without_collision_m".into(),
+            metric: Metric::new("distance_without_collision", "m"),
+            secondary: Default::default(),
             final_metric: per_episode.last().copied().unwrap_or(0.0),
             per_episode,
         }

@@ -13,14 +13,44 @@ pub struct RunSeries {
     pub reward: String,
     /// The run's seed.
     pub seed: u64,
-    /// The task's primary metric, the same for every run of a task, with its unit as a suffix when it
-    /// has one: `_m` metres, `_s` seconds, `_steps` steps, e.g. `"distance_without_collision_m"`,
-    /// `"food_collected"`, `"delivered"`. Higher is better.
-    pub metric_name: String,
+    /// The task's primary metric, the same for every run of a task. Higher is better.
+    pub metric: Metric,
     /// The metric of each training episode, in order.
     pub per_episode: Vec<f64>,
     /// The metric of the greedy evaluation after training.
     pub final_metric: f64,
+    /// The task metrics besides the primary one, of the greedy evaluation.
+    pub secondary: Secondary,
+}
+
+/// A task metric's name and unit, as the task declares them: `("distance_without_collision", "m")`,
+/// `("food_collected", "blocks")`, `("delivered", "0/1")`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Metric {
+    /// The metric's name, e.g. `"food_collected"`.
+    pub name: String,
+    /// Its unit, e.g. `"m"`; `"0/1"` for a success flag, empty for a plain count.
+    pub unit: String,
+}
+
+impl Metric {
+    /// A metric named `name` in `unit`.
+    pub fn new(name: impl Into<String>, unit: impl Into<String>) -> Self {
+        Metric {
+            name: name.into(),
+            unit: unit.into(),
+        }
+    }
+}
+
+/// A run's secondary task metrics, from its greedy evaluation episodes.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Secondary {
+    /// Agent steps in contact with a wall or obstacle, per evaluation episode (mean). Lower is better.
+    pub collisions_per_episode: f64,
+    /// For a task where a block can be delivered: the step at which each evaluation episode delivered
+    /// it (`None`: not delivered). `None` for other tasks.
+    pub steps_to_deliver: Option<Vec<Option<u32>>>,
 }
 
 /// A cell of the grid: one task and one reward function.
@@ -38,8 +68,8 @@ pub(crate) fn group_by_cell(runs: &[RunSeries]) -> Result<BTreeMap<CellKey, Vec<
     for run in runs {
         check_name(run, "task", &run.task)?;
         check_name(run, "reward", &run.reward)?;
-        if run.metric_name.trim().is_empty() {
-            return Err(invalid(run, "metric_name", "is empty".to_string()));
+        if run.metric.name.trim().is_empty() {
+            return Err(invalid(run, "metric.name", "is empty".to_string()));
         }
         if !run.final_metric.is_finite() {
             return Err(invalid(
@@ -56,13 +86,19 @@ pub(crate) fn group_by_cell(runs: &[RunSeries]) -> Result<BTreeMap<CellKey, Vec<
             ));
         }
         let first = *metric_of_task.entry(run.task.as_str()).or_insert(run);
-        if first.metric_name != run.metric_name {
+        if first.metric != run.metric {
             return Err(invalid(
                 run,
-                "metric_name",
+                "metric",
                 format!(
-                    "\"{}\" differs from \"{}\" of run {}/{}/seed {} of the same task",
-                    run.metric_name, first.metric_name, first.task, first.reward, first.seed
+                    "\"{}\" ({}) differs from \"{}\" ({}) of run {}/{}/seed {} of the same task",
+                    run.metric.name,
+                    run.metric.unit,
+                    first.metric.name,
+                    first.metric.unit,
+                    first.task,
+                    first.reward,
+                    first.seed
                 ),
             ));
         }
@@ -114,16 +150,11 @@ fn invalid(run: &RunSeries, field: &str, reason: String) -> ReportError {
     .into()
 }
 
-/// A metric name for people: underscores become spaces and a unit suffix becomes a parenthesis,
-/// `"distance_without_collision_m"` -> `("distance without collision", Some("m"))`.
-pub(crate) fn metric_label(metric_name: &str) -> (String, Option<&'static str>) {
-    const UNITS: [(&str, &str); 3] = [("_m", "m"), ("_s", "s"), ("_steps", "steps")];
-    for (suffix, unit) in UNITS {
-        if let Some(stem) = metric_name.strip_suffix(suffix).filter(|stem| !stem.is_empty()) {
-            return (stem.replace('_', " "), Some(unit));
-        }
-    }
-    (metric_name.replace('_', " "), None)
+/// A metric for people: underscores become spaces, and the unit, unless the metric is a 0/1 flag or a
+/// plain count, `("distance_without_collision", "m")` -> `("distance without collision", Some("m"))`.
+pub(crate) fn metric_label(metric: &Metric) -> (String, Option<&str>) {
+    let unit = Some(metric.unit.as_str()).filter(|u| !u.is_empty() && *u != "0/1");
+    (metric.name.replace('_', " "), unit)
 }
 
 #[cfg(test)]
@@ -135,9 +166,10 @@ pub(crate) mod tests {
             task: task.into(),
             reward: reward.into(),
             seed,
-            metric_name: "food_collected".into(),
+            metric: Metric::new("food_collected", "blocks"),
             per_episode: vec![0.0, 1.0, final_metric],
             final_metric,
+            secondary: Secondary::default(),
         }
     }
 
@@ -179,11 +211,11 @@ pub(crate) mod tests {
              (letters, digits, '_', '-', '.'; not starting with '.')"
         );
         let mut other = run("avoid", "ground_truth", 1, 1.0);
-        other.metric_name = "collisions".into();
+        other.metric = Metric::new("collisions", "");
         assert_eq!(
             err(vec![run("avoid", "observation", 3, 1.0), other]),
-            "run avoid/ground_truth/seed 1: field `metric_name`: \"collisions\" differs from \
-             \"food_collected\" of run avoid/observation/seed 3 of the same task"
+            "run avoid/ground_truth/seed 1: field `metric`: \"collisions\" () differs from \
+             \"food_collected\" (blocks) of run avoid/observation/seed 3 of the same task"
         );
         assert_eq!(
             err(vec![
@@ -196,15 +228,28 @@ pub(crate) mod tests {
 
     #[test]
     fn metric_labels_carry_their_units() {
+        let label = |name: &str, unit: &str| {
+            let metric = Metric::new(name, unit);
+            let (text, unit) = metric_label(&metric);
+            (text, unit.map(str::to_string))
+        };
         assert_eq!(
-            metric_label("distance_without_collision_m"),
-            ("distance without collision".into(), Some("m"))
+            label("distance_without_collision", "m"),
+            ("distance without collision".into(), Some("m".into()))
         );
         assert_eq!(
-            metric_label("steps_to_deliver_steps"),
-            ("steps to deliver".into(), Some("steps"))
+            label("steps_to_deliver", "steps"),
+            ("steps to deliver".into(), Some("steps".into()))
         );
-        assert_eq!(metric_label("food_collected"), ("food collected".into(), None));
-        assert_eq!(metric_label("_m"), (" m".into(), None));
+        assert_eq!(
+            label("food_collected", "blocks"),
+            ("food collected".into(), Some("blocks".into()))
+        );
+        assert_eq!(
+            label("delivered", "0/1"),
+            ("delivered".into(), None),
+            "a flag has no unit"
+        );
+        assert_eq!(label("collisions", ""), ("collisions".into(), None));
     }
 }

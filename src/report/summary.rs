@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::error::{ReportError, ReportErrorKind};
-use super::runs::{RunSeries, group_by_cell, metric_label};
+use super::runs::{Metric, RunSeries, group_by_cell, metric_label};
 use super::stats::{ConfidenceInterval, bootstrap_mean_ci, interquartile_mean, mean, median};
 use crate::files::{create_dir, write_atomic};
 
@@ -20,8 +20,8 @@ pub struct CellSummary {
     pub task: String,
     /// The reward function.
     pub reward: String,
-    /// The task's metric (see [`RunSeries::metric_name`]).
-    pub metric_name: String,
+    /// The task's primary metric (see [`RunSeries::metric`]).
+    pub metric: Metric,
     /// The seeds, ascending.
     pub seeds: Vec<u64>,
     /// The final metric of each seed, in the order of `seeds`.
@@ -90,11 +90,31 @@ impl TaskWinner {
     }
 }
 
-/// Every cell's statistics and every task's winner, in name order.
+/// A cell's secondary task metrics over its seeds (greedy evaluation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SecondaryCell {
+    /// The task.
+    pub task: String,
+    /// The reward function.
+    pub reward: String,
+    /// The number of seeds.
+    pub seeds: usize,
+    /// Collisions per evaluation episode, the mean over seeds (lower is better).
+    pub collisions_per_episode: f64,
+    /// For a task where a block can be delivered: episodes that delivered and evaluation episodes in all.
+    pub delivered: Option<(usize, usize)>,
+    /// The median step of delivery over the episodes that delivered (lower is better).
+    pub median_steps_to_deliver: Option<f64>,
+}
+
+/// Every cell's statistics and every task's winner, in name order: what both `summary.md` and
+/// `report.html` are rendered from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
     /// One entry per cell, by task then reward function name.
     pub cells: Vec<CellSummary>,
+    /// Each cell's secondary metrics, in the order of `cells`.
+    pub secondary: Vec<SecondaryCell>,
     /// One entry per task, by name.
     pub winners: Vec<TaskWinner>,
     /// The seed of the bootstrap resampling.
@@ -110,6 +130,11 @@ impl Summary {
     /// The cells of one task, by reward function name.
     pub fn cells_of<'a>(&'a self, task: &'a str) -> impl Iterator<Item = &'a CellSummary> {
         self.cells.iter().filter(move |c| c.task == task)
+    }
+
+    /// The secondary metrics of one task's cells, by reward function name.
+    pub fn secondary_of<'a>(&'a self, task: &'a str) -> impl Iterator<Item = &'a SecondaryCell> {
+        self.secondary.iter().filter(move |c| c.task == task)
     }
 
     /// The winner of one task.
@@ -130,7 +155,9 @@ impl Summary {
 pub fn summarise(runs: &[RunSeries], bootstrap_seed: u64) -> Result<Summary, ReportError> {
     let grouped = group_by_cell(runs)?;
     let mut cells = Vec::with_capacity(grouped.len());
+    let mut secondary = Vec::with_capacity(grouped.len());
     for ((task, reward), runs) in &grouped {
+        secondary.push(secondary_cell(task, reward, runs));
         let final_metrics: Vec<f64> = runs.iter().map(|r| r.final_metric).collect();
         let seed = cell_seed(bootstrap_seed, task, reward);
         // The grouping guarantees at least one finite value per cell, so these are all `Some`.
@@ -148,7 +175,7 @@ pub fn summarise(runs: &[RunSeries], bootstrap_seed: u64) -> Result<Summary, Rep
         cells.push(CellSummary {
             task: task.clone(),
             reward: reward.clone(),
-            metric_name: runs[0].metric_name.clone(),
+            metric: runs[0].metric.clone(),
             seeds: runs.iter().map(|r| r.seed).collect(),
             min: final_metrics.iter().copied().fold(f64::INFINITY, f64::min),
             max: final_metrics.iter().copied().fold(f64::NEG_INFINITY, f64::max),
@@ -162,9 +189,38 @@ pub fn summarise(runs: &[RunSeries], bootstrap_seed: u64) -> Result<Summary, Rep
     let winners = winners(&cells);
     Ok(Summary {
         cells,
+        secondary,
         winners,
         bootstrap_seed,
     })
+}
+
+fn secondary_cell(task: &str, reward: &str, runs: &[&RunSeries]) -> SecondaryCell {
+    let collisions = runs
+        .iter()
+        .map(|r| r.secondary.collisions_per_episode)
+        .sum::<f64>()
+        / runs.len().max(1) as f64;
+    let deliveries: Option<Vec<Option<u32>>> = runs
+        .iter()
+        .any(|r| r.secondary.steps_to_deliver.is_some())
+        .then(|| {
+            (runs.iter())
+                .flat_map(|r| r.secondary.steps_to_deliver.iter().flatten().copied())
+                .collect()
+        });
+    let mut steps: Vec<f64> = (deliveries.iter().flatten().flatten())
+        .map(|&s| f64::from(s))
+        .collect();
+    steps.sort_by(f64::total_cmp);
+    SecondaryCell {
+        task: task.to_string(),
+        reward: reward.to_string(),
+        seeds: runs.len(),
+        collisions_per_episode: collisions,
+        delivered: deliveries.as_ref().map(|d| (steps.len(), d.len())),
+        median_steps_to_deliver: median(&steps),
+    }
 }
 
 /// A cell's bootstrap seed: `bootstrap_seed` mixed with a 64-bit FNV-1a hash of its names, stable
@@ -216,11 +272,31 @@ pub struct SummaryFiles {
     pub markdown: PathBuf,
 }
 
+/// One row of `summary.csv`: a cell's statistics, the columns of [`SUMMARY_CSV_COLUMNS`].
+#[derive(serde::Serialize)]
+struct SummaryRow<'a> {
+    task: &'a str,
+    reward: &'a str,
+    metric: &'a str,
+    metric_unit: &'a str,
+    n_seeds: usize,
+    mean: f64,
+    iqm: f64,
+    median: f64,
+    min: f64,
+    max: f64,
+    ci95_low: f64,
+    ci95_high: f64,
+    winner: bool,
+    clear_winner: bool,
+}
+
 /// The columns of `summary.csv`, in order.
-pub const SUMMARY_CSV_COLUMNS: [&str; 13] = [
+pub const SUMMARY_CSV_COLUMNS: [&str; 14] = [
     "task",
     "reward",
     "metric",
+    "metric_unit",
     "n_seeds",
     "mean",
     "iqm",
@@ -245,36 +321,41 @@ pub fn write_summary(dir: &Path, summary: &Summary) -> Result<SummaryFiles, Repo
         csv: dir.join("summary.csv"),
         markdown: dir.join("summary.md"),
     };
-    write_atomic(&files.csv, summary_csv(summary).as_bytes())?;
+    write_atomic(&files.csv, &summary_csv(summary)?)?;
     write_atomic(&files.markdown, summary_markdown(summary).as_bytes())?;
     Ok(files)
 }
 
-/// The text of `summary.csv`. Names are checked to contain no commas or quotes, so no quoting is needed.
-pub(crate) fn summary_csv(summary: &Summary) -> String {
-    let mut out = SUMMARY_CSV_COLUMNS.join(",");
-    out.push('\n');
-    for c in &summary.cells {
-        let winner = summary.winner(&c.task).filter(|w| w.reward == c.reward);
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            c.task,
-            c.reward,
-            c.metric_name,
-            c.n_seeds(),
-            c.mean,
-            c.iqm,
-            c.median,
-            c.min,
-            c.max,
-            c.ci.low,
-            c.ci.high,
-            winner.is_some(),
-            winner.is_some_and(TaskWinner::is_clear),
-        );
-    }
-    out
+/// The bytes of `summary.csv`, written by the csv crate from [`SummaryRow`]s.
+pub(crate) fn summary_csv(summary: &Summary) -> Result<Vec<u8>, ReportError> {
+    let rows: Vec<SummaryRow> = (summary.cells.iter())
+        .map(|c| {
+            let winner = summary.winner(&c.task).filter(|w| w.reward == c.reward);
+            SummaryRow {
+                task: &c.task,
+                reward: &c.reward,
+                metric: &c.metric.name,
+                metric_unit: &c.metric.unit,
+                n_seeds: c.n_seeds(),
+                mean: c.mean,
+                iqm: c.iqm,
+                median: c.median,
+                min: c.min,
+                max: c.max,
+                ci95_low: c.ci.low,
+                ci95_high: c.ci.high,
+                winner: winner.is_some(),
+                clear_winner: winner.is_some_and(TaskWinner::is_clear),
+            }
+        })
+        .collect();
+    crate::files::csv_bytes(&rows).map_err(|e| {
+        ReportErrorKind::Table {
+            path: PathBuf::from("summary.csv"),
+            message: e.to_string(),
+        }
+        .into()
+    })
 }
 
 /// The text of `summary.md`.
@@ -291,13 +372,12 @@ pub(crate) fn summary_markdown(summary: &Summary) -> String {
     );
     for winner in &summary.winners {
         let task = winner.task.as_str();
-        let metric = summary
-            .cells_of(task)
-            .next()
-            .map_or("", |c| c.metric_name.as_str());
+        let Some(metric) = summary.cells_of(task).next().map(|c| &c.metric) else {
+            continue;
+        };
         let (label, unit) = metric_label(metric);
         let unit = unit.map(|u| format!(", {u}")).unwrap_or_default();
-        let _ = writeln!(out, "\n## {task}: {label} (`{metric}`{unit})\n");
+        let _ = writeln!(out, "\n## {task}: {label} (`{}`{unit})\n", metric.name);
         out.push_str("| reward | seeds | mean | IQM | 95% CI | median | min | max |\n");
         out.push_str("| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: |\n");
         for c in summary.cells_of(task) {
@@ -320,6 +400,35 @@ pub(crate) fn summary_markdown(summary: &Summary) -> String {
             );
         }
         let _ = writeln!(out, "\n{}", winner.verdict());
+    }
+    out.push_str(
+        "\n## Secondary task metrics (greedy evaluation)\n\nCollisions: agent steps in contact with a wall or \
+         obstacle, per episode, mean over seeds (lower is better). Steps to deliver: median over the \
+         evaluation episodes that delivered (lower is better).\n",
+    );
+    for task in summary.tasks() {
+        let cells: Vec<&SecondaryCell> = summary.secondary_of(task).collect();
+        let delivers = cells.iter().any(|c| c.delivered.is_some());
+        let _ = write!(out, "\n### {task}\n\n| reward | seeds | collisions / episode |");
+        out.push_str(if delivers {
+            " delivered | steps to deliver |\n| --- | ---: | ---: | ---: | ---: |\n"
+        } else {
+            "\n| --- | ---: | ---: |\n"
+        });
+        for c in cells {
+            let _ = write!(
+                out,
+                "| {} | {} | {:.2} |",
+                c.reward, c.seeds, c.collisions_per_episode
+            );
+            if delivers {
+                let (done, all) = c.delivered.unwrap_or((0, 0));
+                let median =
+                    (c.median_steps_to_deliver).map_or_else(|| "-".to_string(), |m| format!("{m:.0}"));
+                let _ = write!(out, " {done}/{all} | {median} |");
+            }
+            out.push('\n');
+        }
     }
     out
 }
@@ -450,14 +559,15 @@ mod tests {
         let csv = summary_csv(&s);
         // Hand-computed: observation's resample means of [4, 6] are 4, 5, 6 (1/4, 1/2, 1/4): CI [4, 6].
         assert_eq!(
-            csv,
-            "task,reward,metric,n_seeds,mean,iqm,median,min,max,ci95_low,ci95_high,winner,clear_winner\n\
-             collect,ground_truth,food_collected,2,1,1,1,1,1,1,1,false,false\n\
-             collect,observation,food_collected,2,5,5,5,4,6,4,6,true,true\n"
+            String::from_utf8(csv.unwrap()).unwrap(),
+            "task,reward,metric,metric_unit,n_seeds,mean,iqm,median,min,max,ci95_low,ci95_high,winner,\
+             clear_winner\n\
+             collect,ground_truth,food_collected,blocks,2,1.0,1.0,1.0,1.0,1.0,1.0,1.0,false,false\n\
+             collect,observation,food_collected,blocks,2,5.0,5.0,5.0,4.0,6.0,4.0,6.0,true,true\n"
         );
         let md = summary_markdown(&s);
         assert!(
-            md.contains("\n## collect: food collected (`food_collected`)\n"),
+            md.contains("\n## collect: food collected (`food_collected`, blocks)\n"),
             "{md}"
         );
         assert!(
