@@ -9,8 +9,13 @@
 //!   on a CPU during those updates (measured from Linux's per-thread run times; left out where the
 //!   kernel does not report them).
 //! - `candle_host_adam`: the same, with Adam fused into one host loop per tensor.
-//! - `fused_step`: the agent's own step: candle's `gemm` kernel called directly into reused buffers
-//!   (no thread pool), hand-written back-propagation, clip and Adam as single loops.
+//! - `fused_step`: the agent's own step with the fastest kernel for this CPU (`agent::Kernel`; the
+//!   fused AVX-512 MLP kernel where the CPU has AVX-512F), hand-written back-propagation, clip and
+//!   Adam as single loops; `generic_kernel_step` the same step on candle's `gemm` kernel called
+//!   directly into reused buffers (the path before the fused kernel), measured alternately with it.
+//! - `gflops` and `of_peak`: [`Dqn::update_flops`] (the dense layers' products, 9.40 MFLOP per
+//!   update here) times updates per second, and its fraction of one core's FP32 peak ([`Peak`]:
+//!   detected SIMD width and FMA, an assumed 2 FMA units, the nominal clock).
 //! - acting: candle forward + argmax; the agent's kernel forward on a batch of one; the agent's plain
 //!   forward from the flat weights (what `act_greedy` uses); a batched choice for 16 observations.
 //! - `cnn_4x64x64`: seed 001's convolutional Q-network (`scenarios/agents/seed001/cnn.ron`'s layers)
@@ -22,7 +27,7 @@
 
 use std::time::Instant;
 
-use agent::{Batch, CandleReference, Dqn, DqnConfig};
+use agent::{Batch, CandleReference, Dqn, DqnConfig, Kernel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -123,9 +128,21 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     let host_adam_ups = median_result(runs, || {
         updates_per_s(300, &batches, |b| Ok(candle_host_adam.update(b)?))
     })?;
-    let fused_ups = median_result(runs, || {
-        updates_per_s(2000, &batches, |b| Ok(fused.train_on_batch(b)?))
-    })?;
+    // The agent's step with the best kernel for this CPU, and with the generic (gemm) kernel it used
+    // before the fused one, measured alternately so that load on the machine hits both alike.
+    let best_kernel = fused.kernel();
+    let mut generic = Dqn::new(OBSERVATION_LEN, NUM_ACTIONS, &config, 1)?;
+    generic.set_kernel(Kernel::Generic)?;
+    let (mut fused_runs, mut generic_runs) = (Vec::new(), Vec::new());
+    updates_per_s(200, &batches, |b| Ok(fused.train_on_batch(b)?))?;
+    updates_per_s(200, &batches, |b| Ok(generic.train_on_batch(b)?))?;
+    for _ in 0..runs.max(1) {
+        fused_runs.push(updates_per_s(2000, &batches, |b| Ok(fused.train_on_batch(b)?))?);
+        generic_runs.push(updates_per_s(1000, &batches, |b| Ok(generic.train_on_batch(b)?))?);
+    }
+    let (fused_ups, generic_ups) = (super::median(&fused_runs), super::median(&generic_runs));
+    let flops = fused.update_flops(BATCH);
+    let peak = Peak::of_this_cpu();
 
     let candle_act = median_result(runs, || {
         micros_per_action(3000, &observations, |o| Ok(candle.act_greedy(o)?))
@@ -166,6 +183,47 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         Figure::new("agent candle_host_adam updates_per_s", host_adam_ups, "updates/s"),
         Figure::new("agent fused_step updates_per_s", fused_ups, "updates/s"),
         Figure::new("agent fused_vs_candle speedup", fused_ups / candle_ups, "x"),
+        Figure::new(
+            "agent generic_kernel_step updates_per_s",
+            generic_ups,
+            "updates/s",
+        ),
+        Figure::new(
+            format!("agent fused_step kernel_{best_kernel:?}_vs_generic speedup"),
+            fused_ups / generic_ups,
+            "x",
+        ),
+        Figure::new("agent update flops", flops / 1e6, "MFLOP"),
+        Figure::new("agent candle_loop gflops", flops * candle_ups / 1e9, "GFLOP/s"),
+        Figure::new(
+            "agent generic_kernel_step gflops",
+            flops * generic_ups / 1e9,
+            "GFLOP/s",
+        ),
+        Figure::new("agent fused_step gflops", flops * fused_ups / 1e9, "GFLOP/s"),
+        Figure::new(
+            format!(
+                "agent cpu_fp32_peak ({} lanes x 2 FLOP x {} FMA units x {:.2} GHz {})",
+                peak.lanes, peak.fma_units, peak.ghz, peak.ghz_source
+            ),
+            peak.gflops(),
+            "GFLOP/s",
+        ),
+        Figure::new(
+            "agent candle_loop of_peak",
+            100.0 * flops * candle_ups / 1e9 / peak.gflops(),
+            "%",
+        ),
+        Figure::new(
+            "agent generic_kernel_step of_peak",
+            100.0 * flops * generic_ups / 1e9 / peak.gflops(),
+            "%",
+        ),
+        Figure::new(
+            "agent fused_step of_peak",
+            100.0 * flops * fused_ups / 1e9 / peak.gflops(),
+            "%",
+        ),
         Figure::new("agent candle act_us", candle_act, "us/action"),
         Figure::new("agent kernel_batch_of_one act_us", kernel_act, "us/action"),
         Figure::new("agent plain_forward act_us", plain_act, "us/action"),
@@ -200,6 +258,75 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         ),
     ]);
     Ok(figures)
+}
+
+/// One core's FP32 peak: `lanes x 2 (a fused multiply-add) x fma_units x ghz` GFLOP/s.
+///
+/// The SIMD width and FMA are detected at run time (AVX-512F: 16 lanes, AVX2 with FMA: 8, else 4
+/// lanes and no FMA, counted as 1 FLOP per lane and unit). The FMA units per core cannot be
+/// detected: assumed 2, true of the AVX-512 Xeons of the Skylake-SP and later server lines this
+/// project runs on (Gold 6xxx, Platinum; some Silver and Gold 5xxx parts have one 512-bit unit,
+/// which doubles every fraction of peak printed). The clock is the nominal one in `/proc/cpuinfo`'s
+/// model name (`@ 2.00GHz`), else its `cpu MHz`, else 2 GHz; heavy AVX-512 code may run below it.
+struct Peak {
+    lanes: usize,
+    flops_per_lane: f64,
+    fma_units: usize,
+    ghz: f64,
+    ghz_source: &'static str,
+}
+
+impl Peak {
+    fn of_this_cpu() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        let (lanes, fma) = if std::is_x86_feature_detected!("avx512f") {
+            (16, true)
+        } else if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            (8, true)
+        } else {
+            (4, std::is_x86_feature_detected!("fma"))
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let (lanes, fma) = (4, true);
+        let (ghz, ghz_source) = nominal_ghz();
+        Self {
+            lanes,
+            flops_per_lane: if fma { 2.0 } else { 1.0 },
+            fma_units: 2,
+            ghz,
+            ghz_source,
+        }
+    }
+
+    fn gflops(&self) -> f64 {
+        self.lanes as f64 * self.flops_per_lane * self.fma_units as f64 * self.ghz
+    }
+}
+
+/// The nominal clock in GHz and where it was read.
+fn nominal_ghz() -> (f64, &'static str) {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    parse_nominal_ghz(&cpuinfo)
+}
+
+fn parse_nominal_ghz(cpuinfo: &str) -> (f64, &'static str) {
+    let field = |name: &str| {
+        cpuinfo
+            .lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+    };
+    if let Some(ghz) = field("model name")
+        .and_then(|m| m.rsplit_once('@').map(|(_, f)| f.trim().to_string()))
+        .and_then(|f| f.strip_suffix("GHz").and_then(|g| g.trim().parse::<f64>().ok()))
+    {
+        return (ghz, "nominal, model name");
+    }
+    if let Some(mhz) = field("cpu MHz").and_then(|m| m.parse::<f64>().ok()) {
+        return (mhz / 1000.0, "cpu MHz");
+    }
+    (2.0, "assumed")
 }
 
 /// The convolutional network's figures, candle's and the agent's own.
@@ -268,4 +395,27 @@ fn cnn_figures(runs: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<CnnFigures> 
             micros_per_action(400, &observations, |o| Ok(fused.act_greedy(o)?))
         })?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_nominal_clock_is_read_from_the_model_name_then_cpu_mhz() {
+        let xeon =
+            "processor\t: 0\nmodel name\t: Intel(R) Xeon(R) Processor @ 2.00GHz\ncpu MHz\t\t: 1999.998\n";
+        assert_eq!(parse_nominal_ghz(xeon), (2.0, "nominal, model name"));
+        let amd = "model name\t: AMD EPYC 7B12\ncpu MHz\t\t: 2250.000\n";
+        assert_eq!(parse_nominal_ghz(amd), (2.25, "cpu MHz"));
+        assert_eq!(parse_nominal_ghz(""), (2.0, "assumed"));
+        let peak = Peak {
+            lanes: 16,
+            flops_per_lane: 2.0,
+            fma_units: 2,
+            ghz: 2.0,
+            ghz_source: "test",
+        };
+        assert_eq!(peak.gflops(), 128.0);
+    }
 }

@@ -9,7 +9,7 @@ use crate::config::{DqnConfig, TargetUpdate};
 use crate::env::{EnvStep, Environment};
 use crate::error::Error;
 use crate::learner::Learner;
-use crate::network::{Activations, Architecture, argmax, forward_one};
+use crate::network::{Activations, Architecture, Kernel, argmax, forward_one};
 use crate::replay::{Batch, ReplayBuffer};
 
 /// Random streams drawn from one seed, so that changing one use never shifts another.
@@ -130,6 +130,17 @@ pub(crate) fn check_checkpoint_size(
         )));
     }
     check_size(observation_len, image, num_actions, config).map_err(|e| refuse(e.to_string()))
+}
+
+/// [`Dqn::update_flops`] for dense widths `sizes` (observation first, actions last).
+pub(crate) fn update_flops(sizes: &[usize], batch: usize, double_dqn: bool) -> f64 {
+    let p: f64 = sizes.windows(2).map(|w| (w[0] * w[1]) as f64).sum();
+    let first = match sizes {
+        [a, b, ..] => (a * b) as f64,
+        _ => 0.0,
+    };
+    let forwards = if double_dqn { 3.0 } else { 2.0 };
+    2.0 * batch as f64 * (forwards * p + 2.0 * p - first)
 }
 
 /// A Deep Q-Network agent: online and target networks, Adam, a replay buffer, epsilon-greedy
@@ -311,6 +322,43 @@ impl Dqn {
         self.updates
     }
 
+    /// The kernel that runs the dense layers of the training step and of batched acting: the fused
+    /// AVX-512 one for a plain MLP on a CPU that has it, else the generic one.
+    pub fn kernel(&self) -> Kernel {
+        self.learner.kernel()
+    }
+
+    /// Runs the training step and batched acting with `kernel` from now on (benchmarks compare the
+    /// two; a kernel that cannot run this network on this CPU is refused with an error naming it).
+    /// Single greedy actions ([`Dqn::act_greedy`]) keep their own path either way.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> Result<(), Error> {
+        if self.learner.set_kernel(kernel) {
+            Ok(())
+        } else {
+            Err(Error::invalid(
+                "kernel",
+                format!("{kernel:?} cannot run this network on this CPU (it needs a plain MLP and AVX-512F)"),
+            ))
+        }
+    }
+
+    /// Floating-point operations of one gradient step ([`Dqn::train_on_batch`]) on a batch of
+    /// `batch` rows, counting the dense layers' matrix products only, a multiply-add as 2: with dense
+    /// widths `n_0 (observation), n_1, ..., n_L (actions)`, `P = sum_l n_l n_(l+1)` multiply-adds per
+    /// row and pass, the step makes
+    ///
+    /// `2 batch (F P + 2 P - n_0 n_1)` FLOP,
+    ///
+    /// `F` forward passes (the target network on `s'` and the online one on `s`, plus the online
+    /// one on `s'` with double DQN: `F = 2` or `3`) and the backward pass, which computes every
+    /// weight gradient (`P`) and every input gradient but the observation's (`P - n_0 n_1`). Biases,
+    /// ReLU, the loss, the clip and Adam (`O(parameters + batch x width)`, about 2% here) are not
+    /// counted. For the paper's 14 -> 128 -> 128 -> 5 network and batch 64: 9.40 MFLOP. The
+    /// convolutions and the LSTM of an image agent are not counted either (this is its MLP's part).
+    pub fn update_flops(&self, batch: usize) -> f64 {
+        update_flops(self.learner.arch.sizes(), batch, self.config.double_dqn)
+    }
+
     /// The replay buffer.
     pub fn replay_buffer(&self) -> &ReplayBuffer {
         &self.buffer
@@ -391,8 +439,8 @@ impl Dqn {
         if observations.len() != rows * n {
             return Err(Error::shape("batched observations", rows * n, observations.len()));
         }
-        if self.batch_acts.batch != rows {
-            self.batch_acts = Activations::new(&self.learner.arch, rows);
+        if self.batch_acts.batch != rows || self.batch_acts.kernel() != self.learner.kernel() {
+            self.batch_acts = Activations::with_kernel(&self.learner.arch, rows, self.learner.kernel());
         }
         self.batch_acts.input_mut().copy_from_slice(observations);
         self.learner.online_q_batch(&mut self.batch_acts)?;

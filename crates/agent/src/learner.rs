@@ -4,7 +4,7 @@
 
 use crate::config::{DqnConfig, TargetUpdate};
 use crate::error::Error;
-use crate::network::{Activations, Architecture, argmax, backward, forward};
+use crate::network::{Activations, Architecture, Kernel, argmax, backward, forward};
 use crate::replay::Batch;
 
 /// PyTorch's `clip_grad_norm_` adds this to the norm before dividing.
@@ -26,6 +26,7 @@ pub(crate) struct Learner {
     targets: Vec<f32>,
     grad_output: Vec<f32>,
     settings: Settings,
+    kernel: Kernel,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -44,16 +45,22 @@ impl Learner {
     pub fn new(arch: Architecture, online: Vec<f32>, config: &DqnConfig) -> Self {
         let n = arch.num_params();
         let batch = config.batch_size;
+        let kernel = Kernel::best(&arch);
         Self {
+            kernel,
             target: online.clone(),
             online,
             grads: vec![0.0; n],
             adam_m: vec![0.0; n],
             adam_v: vec![0.0; n],
             adam_t: 0,
-            online_acts: Activations::new(&arch, batch),
-            next_acts: Activations::new(&arch, batch),
-            next_online_acts: Activations::new(&arch, if config.double_dqn { batch } else { 0 }),
+            online_acts: Activations::with_kernel(&arch, batch, kernel),
+            next_acts: Activations::with_kernel(&arch, batch, kernel),
+            next_online_acts: Activations::with_kernel(
+                &arch,
+                if config.double_dqn { batch } else { 0 },
+                kernel,
+            ),
             targets: vec![0.0; batch],
             grad_output: vec![0.0; batch * arch.output_len()],
             settings: Settings {
@@ -100,10 +107,10 @@ impl Learner {
             ));
         }
         for acts in [&mut self.online_acts, &mut self.next_acts] {
-            resize(acts, &self.arch, b);
+            resize(acts, &self.arch, b, self.kernel);
         }
         if self.settings.double_dqn {
-            resize(&mut self.next_online_acts, &self.arch, b);
+            resize(&mut self.next_online_acts, &self.arch, b, self.kernel);
         }
         self.targets.resize(b, 0.0);
         self.grad_output.resize(b * n_act, 0.0);
@@ -200,15 +207,30 @@ impl Learner {
         }
     }
 
+    /// The kernel of the training step's dense layers.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Runs the training step's dense layers with `kernel` from now on (buffers rebuilt at the next
+    /// step); `false`, and nothing changes, when `kernel` cannot run this network on this CPU.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
+        if !kernel.supports(&self.arch) {
+            return false;
+        }
+        self.kernel = kernel;
+        true
+    }
+
     /// Batched forward pass of the online network over the rows in `acts` (batched acting).
     pub fn online_q_batch(&self, acts: &mut Activations) -> Result<(), Error> {
         forward(&self.arch, &self.online, acts)
     }
 }
 
-fn resize(acts: &mut Activations, arch: &Architecture, batch: usize) {
-    if acts.batch != batch {
-        *acts = Activations::new(arch, batch);
+fn resize(acts: &mut Activations, arch: &Architecture, batch: usize, kernel: Kernel) {
+    if acts.batch != batch || acts.kernel() != kernel {
+        *acts = Activations::with_kernel(arch, batch, kernel);
     }
 }
 

@@ -24,6 +24,10 @@
 //!
 //! A run is deterministic from its seed and uses one thread: the training step calls candle's matrix
 //! kernel (`gemm`) directly with no thread pool, so the numbers do not depend on `RAYON_NUM_THREADS`.
+//! On a CPU with AVX-512F a plain MLP's dense layers run instead on a kernel written for these shapes
+//! (`fused_mlp.rs`, [`Kernel::FusedAvx512`]), chosen at run time; it rounds differently from the
+//! generic one (within 1e-5 on the tests' networks), so a run's numbers depend on which kernel the
+//! CPU selects ([`Dqn::kernel`] says which; [`Dqn::set_kernel`] chooses).
 //!
 //! # Example
 //!
@@ -70,6 +74,7 @@ mod conv;
 mod dqn;
 mod env;
 mod error;
+mod fused_mlp;
 mod kernels;
 mod learner;
 mod lstm;
@@ -89,6 +94,7 @@ pub use conv::ConvLayer;
 pub use dqn::{Dqn, EpisodeReport, MAX_AGENT_VALUES, check_size};
 pub use env::{EnvStep, Environment};
 pub use error::{Error, ErrorKind, Location};
+pub use network::Kernel;
 pub use reference::CandleReference;
 pub use replay::{Batch, ReplayBuffer, Transition};
 pub use tabular::{

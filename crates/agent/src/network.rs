@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::conv::{ConvGeometry, ConvLayer};
 use crate::error::Error;
+use crate::fused_mlp::{Avx512, FusedActs};
 use crate::kernels::{MatRef, matmul};
 use crate::lstm::{self, LstmActs, LstmGeometry};
 
@@ -234,6 +235,37 @@ impl Architecture {
     }
 }
 
+/// Which implementation runs the dense layers of the training step and of batched acting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Kernel {
+    /// candle's `gemm` kernel into reused buffers: any network (convolutions, LSTM), any CPU.
+    Generic,
+    /// The fused MLP kernel (`fused_mlp.rs`): plain MLPs on a CPU with AVX-512F. It rounds differently
+    /// from [`Kernel::Generic`] (other summation order, fused multiply-adds), within 1e-5 on the tests'
+    /// networks.
+    FusedAvx512,
+}
+
+impl Kernel {
+    /// The fastest kernel available for `arch` on this CPU.
+    pub(crate) fn best(arch: &Architecture) -> Self {
+        if Self::FusedAvx512.supports(arch) {
+            Self::FusedAvx512
+        } else {
+            Self::Generic
+        }
+    }
+
+    /// Whether this kernel can run `arch` on this CPU.
+    pub(crate) fn supports(self, arch: &Architecture) -> bool {
+        match self {
+            Self::Generic => true,
+            Self::FusedAvx512 => arch.image().is_none() && Avx512::detect().is_some(),
+        }
+    }
+}
+
 /// Activations of one batched forward pass, kept for the backward pass. Buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Activations {
@@ -253,11 +285,41 @@ pub(crate) struct Activations {
     grad_b: Vec<f32>,
     /// Scratch for one image's im2col gradient.
     grad_cols: Vec<f32>,
+    /// The fused kernel's buffers, when it runs this network ([`Kernel::FusedAvx512`]).
+    fused: Option<FusedActs>,
     pub batch: usize,
 }
 
 impl Activations {
+    /// Buffers for `batch` rows, run by the fastest kernel for `arch` on this CPU.
     pub fn new(arch: &Architecture, batch: usize) -> Self {
+        Self::with_kernel(arch, batch, Kernel::best(arch))
+    }
+
+    /// Buffers for `batch` rows run by `kernel` ([`Kernel::Generic`] where `kernel` cannot run `arch`).
+    pub fn with_kernel(arch: &Architecture, batch: usize, kernel: Kernel) -> Self {
+        let fused = match (kernel, Avx512::detect()) {
+            (Kernel::FusedAvx512, Some(cpu)) if kernel.supports(arch) && batch > 0 => {
+                Some(FusedActs::new(cpu, arch.sizes(), batch))
+            }
+            _ => None,
+        };
+        Self {
+            fused,
+            ..Self::generic(arch, batch)
+        }
+    }
+
+    /// The kernel that runs these buffers.
+    pub fn kernel(&self) -> Kernel {
+        if self.fused.is_some() {
+            Kernel::FusedAvx512
+        } else {
+            Kernel::Generic
+        }
+    }
+
+    fn generic(arch: &Architecture, batch: usize) -> Self {
         let convs = arch.convs();
         let images = batch * arch.images_per_observation();
         let widest = arch
@@ -295,6 +357,7 @@ impl Activations {
                     .max()
                     .unwrap_or(0)
             ],
+            fused: None,
             batch,
         }
     }
@@ -320,6 +383,10 @@ pub(crate) fn forward(arch: &Architecture, params: &[f32], acts: &mut Activation
         return Err(Error::shape("parameters", arch.num_params(), params.len()));
     }
     let batch = acts.batch;
+    if let Some(fused) = acts.fused.as_mut() {
+        fused.forward(arch, params, &mut acts.layers, batch);
+        return Ok(());
+    }
     let images = batch * arch.images_per_observation();
     for (l, g) in arch.convs().iter().enumerate() {
         let (n_in, n_out, n_cols) = (g.input_len(), g.output_len(), g.patch_len() * g.positions());
@@ -405,6 +472,10 @@ pub(crate) fn backward(
     let n_last = arch.output_len();
     if grad_output.len() != batch * n_last {
         return Err(Error::shape("output gradient", batch * n_last, grad_output.len()));
+    }
+    if let Some(fused) = acts.fused.as_mut() {
+        fused.backward(arch, params, &mut acts.layers, batch, grad_output, grads);
+        return Ok(());
     }
     let has_convs = !arch.convs().is_empty();
     let has_lstm = arch.lstm().is_some();

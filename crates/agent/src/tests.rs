@@ -775,3 +775,16 @@ fn an_agent_too_large_to_allocate_is_refused_before_anything_is_built() {
     .unwrap();
     assert!(Dqn::for_images((4, 64, 64), 5, &cnn, 0).is_ok());
 }
+
+#[test]
+fn update_flops_counts_the_products_of_a_small_network_by_hand() {
+    // 3 -> 4 -> 2, batch 5. Per row and pass: 3*4 + 4*2 = 20 multiply-adds.
+    // Forward (target on s', online on s): 2 * 20 = 40; backward: weight gradients 20, input
+    // gradient of the hidden layer only 4*2 = 8; 68 multiply-adds per row, 2 FLOP each, 5 rows.
+    assert_eq!(crate::dqn::update_flops(&[3, 4, 2], 5, false), 680.0);
+    // Double DQN adds the online network's forward pass on s': 20 more per row.
+    assert_eq!(crate::dqn::update_flops(&[3, 4, 2], 5, true), 880.0);
+    // The benchmark's network: 14 -> 128 -> 128 -> 5, batch 64.
+    let dqn = Dqn::new(14, 5, &DqnConfig::default(), 0).unwrap();
+    assert_eq!(dqn.update_flops(64), 9_404_416.0);
+}
