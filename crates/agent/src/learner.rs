@@ -7,6 +7,13 @@ use crate::error::Error;
 use crate::network::{Activations, Architecture, Kernel, argmax, backward, forward};
 use crate::replay::Batch;
 
+/// Adam (see `Learner::adam_step`) takes a gradient smaller in magnitude as zero in its first moment.
+const GRAD_FLOOR: f32 = 1e-30;
+
+/// ... and in its second moment below this, where the square would be subnormal (`sqrt` of the
+/// smallest normal f32).
+const SQUARE_FLOOR: f32 = 1.1e-19;
+
 /// PyTorch's `clip_grad_norm_` adds this to the norm before dividing.
 const CLIP_EPS: f64 = 1e-6;
 
@@ -185,8 +192,25 @@ impl Learner {
                 .zip(adam_v.iter_mut())
                 .zip(grads)
             {
-                *m = s.beta1 * *m + one_b1 * g;
-                *v = s.beta2 * *v + one_b2 * (g * g);
+                // No subnormal numbers: an arithmetic instruction that reads or makes one takes a
+                // microcode assist (about a hundred cycles) on x86, and real training makes them in
+                // bulk (a dead ReLU unit's weights get exact zero gradients, so their first moment
+                // decays by beta1 each step through the whole subnormal range). A gradient below
+                // 1e-30 counts as zero (below 1.1e-19 in the second moment, whose square would be
+                // subnormal), and a moment below the smallest normal f32 (1.2e-38) is stored as
+                // zero; each moves a parameter by less than 1e-22 times the learning rate, far
+                // below f32's resolution of any parameter here. Branch-free selects, so the loop
+                // still vectorises.
+                let g_m = if g.abs() < GRAD_FLOOR { 0.0 } else { g };
+                let g_sq = if g.abs() < SQUARE_FLOOR { 0.0 } else { g * g };
+                let m_new = s.beta1 * *m + one_b1 * g_m;
+                let v_new = s.beta2 * *v + one_b2 * g_sq;
+                *m = if m_new.abs() < f32::MIN_POSITIVE {
+                    0.0
+                } else {
+                    m_new
+                };
+                *v = if v_new < f32::MIN_POSITIVE { 0.0 } else { v_new };
                 let m_hat = *m * scale_m;
                 let v_hat = *v * scale_v;
                 *theta -= s.lr * (m_hat / (v_hat.sqrt() + s.eps));
