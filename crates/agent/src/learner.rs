@@ -313,3 +313,33 @@ pub(crate) fn clip_grad_norm(grads: &mut [f32], max_norm: f64) -> f64 {
     }
     norm
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Adam's moments are zero or normal at every step, even while a parameter's gradient stays at
+    /// zero for long enough that its first moment (times 0.9 a step) would pass through the whole
+    /// subnormal range (steps ~795 to ~948 here), and a gradient whose square is subnormal adds
+    /// nothing to the second moment.
+    #[test]
+    fn adam_moments_never_become_subnormal() {
+        let arch = Architecture::new(1, &[], 1);
+        let mut learner = Learner::new(arch, vec![0.5, 0.1], &DqnConfig::default());
+        learner.grads.copy_from_slice(&[1e-3, 1e-25]);
+        learner.adam_step();
+        assert_eq!(learner.adam_m[1], (1.0 - 0.9) * 1e-25);
+        assert_eq!(learner.adam_v[1], 0.0);
+        learner.grads.fill(0.0);
+        for step in 0..1000 {
+            learner.adam_step();
+            for &x in learner.adam_m.iter().chain(&learner.adam_v) {
+                assert!(x == 0.0 || x.is_normal(), "step {step}: moment {x:e}");
+            }
+        }
+        // The first moment has reached zero, the second (times 0.999 a step) is still normal.
+        assert_eq!(learner.adam_m[0], 0.0);
+        assert!(learner.adam_v[0] > 1e-10);
+        assert!(learner.online.iter().all(|p| p.is_finite()));
+    }
+}
