@@ -4,8 +4,15 @@
 
 use crate::config::{DqnConfig, TargetUpdate};
 use crate::error::Error;
-use crate::network::{Activations, Architecture, argmax, backward, forward};
+use crate::network::{Activations, Architecture, Kernel, argmax, backward, forward};
 use crate::replay::Batch;
+
+/// Adam (see `Learner::adam_step`) takes a gradient smaller in magnitude as zero in its first moment.
+const GRAD_FLOOR: f32 = 1e-30;
+
+/// ... and in its second moment below this, where the square would be subnormal (`sqrt` of the
+/// smallest normal f32).
+const SQUARE_FLOOR: f32 = 1.1e-19;
 
 /// PyTorch's `clip_grad_norm_` adds this to the norm before dividing.
 const CLIP_EPS: f64 = 1e-6;
@@ -26,6 +33,7 @@ pub(crate) struct Learner {
     targets: Vec<f32>,
     grad_output: Vec<f32>,
     settings: Settings,
+    kernel: Kernel,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -44,16 +52,22 @@ impl Learner {
     pub fn new(arch: Architecture, online: Vec<f32>, config: &DqnConfig) -> Self {
         let n = arch.num_params();
         let batch = config.batch_size;
+        let kernel = Kernel::best(&arch);
         Self {
+            kernel,
             target: online.clone(),
             online,
             grads: vec![0.0; n],
             adam_m: vec![0.0; n],
             adam_v: vec![0.0; n],
             adam_t: 0,
-            online_acts: Activations::new(&arch, batch),
-            next_acts: Activations::new(&arch, batch),
-            next_online_acts: Activations::new(&arch, if config.double_dqn { batch } else { 0 }),
+            online_acts: Activations::with_kernel(&arch, batch, kernel),
+            next_acts: Activations::with_kernel(&arch, batch, kernel),
+            next_online_acts: Activations::with_kernel(
+                &arch,
+                if config.double_dqn { batch } else { 0 },
+                kernel,
+            ),
             targets: vec![0.0; batch],
             grad_output: vec![0.0; batch * arch.output_len()],
             settings: Settings {
@@ -100,10 +114,10 @@ impl Learner {
             ));
         }
         for acts in [&mut self.online_acts, &mut self.next_acts] {
-            resize(acts, &self.arch, b);
+            resize(acts, &self.arch, b, self.kernel);
         }
         if self.settings.double_dqn {
-            resize(&mut self.next_online_acts, &self.arch, b);
+            resize(&mut self.next_online_acts, &self.arch, b, self.kernel);
         }
         self.targets.resize(b, 0.0);
         self.grad_output.resize(b * n_act, 0.0);
@@ -178,8 +192,25 @@ impl Learner {
                 .zip(adam_v.iter_mut())
                 .zip(grads)
             {
-                *m = s.beta1 * *m + one_b1 * g;
-                *v = s.beta2 * *v + one_b2 * (g * g);
+                // No subnormal numbers: an arithmetic instruction that reads or makes one takes a
+                // microcode assist (about a hundred cycles) on x86, and real training makes them in
+                // bulk (a dead ReLU unit's weights get exact zero gradients, so their first moment
+                // decays by beta1 each step through the whole subnormal range). A gradient below
+                // 1e-30 counts as zero (below 1.1e-19 in the second moment, whose square would be
+                // subnormal), and a moment below the smallest normal f32 (1.2e-38) is stored as
+                // zero; each moves a parameter by less than 1e-22 times the learning rate, far
+                // below f32's resolution of any parameter here. Branch-free selects, so the loop
+                // still vectorises.
+                let g_m = if g.abs() < GRAD_FLOOR { 0.0 } else { g };
+                let g_sq = if g.abs() < SQUARE_FLOOR { 0.0 } else { g * g };
+                let m_new = s.beta1 * *m + one_b1 * g_m;
+                let v_new = s.beta2 * *v + one_b2 * g_sq;
+                *m = if m_new.abs() < f32::MIN_POSITIVE {
+                    0.0
+                } else {
+                    m_new
+                };
+                *v = if v_new < f32::MIN_POSITIVE { 0.0 } else { v_new };
                 let m_hat = *m * scale_m;
                 let v_hat = *v * scale_v;
                 *theta -= s.lr * (m_hat / (v_hat.sqrt() + s.eps));
@@ -200,15 +231,30 @@ impl Learner {
         }
     }
 
+    /// The kernel of the training step's dense layers.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Runs the training step's dense layers with `kernel` from now on (buffers rebuilt at the next
+    /// step); `false`, and nothing changes, when `kernel` cannot run this network on this CPU.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
+        if !kernel.supports(&self.arch) {
+            return false;
+        }
+        self.kernel = kernel;
+        true
+    }
+
     /// Batched forward pass of the online network over the rows in `acts` (batched acting).
     pub fn online_q_batch(&self, acts: &mut Activations) -> Result<(), Error> {
         forward(&self.arch, &self.online, acts)
     }
 }
 
-fn resize(acts: &mut Activations, arch: &Architecture, batch: usize) {
-    if acts.batch != batch {
-        *acts = Activations::new(arch, batch);
+fn resize(acts: &mut Activations, arch: &Architecture, batch: usize, kernel: Kernel) {
+    if acts.batch != batch || acts.kernel() != kernel {
+        *acts = Activations::with_kernel(arch, batch, kernel);
     }
 }
 
@@ -266,4 +312,34 @@ pub(crate) fn clip_grad_norm(grads: &mut [f32], max_norm: f64) -> f64 {
         }
     }
     norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Adam's moments are zero or normal at every step, even while a parameter's gradient stays at
+    /// zero for long enough that its first moment (times 0.9 a step) would pass through the whole
+    /// subnormal range (steps ~795 to ~948 here), and a gradient whose square is subnormal adds
+    /// nothing to the second moment.
+    #[test]
+    fn adam_moments_never_become_subnormal() {
+        let arch = Architecture::new(1, &[], 1);
+        let mut learner = Learner::new(arch, vec![0.5, 0.1], &DqnConfig::default());
+        learner.grads.copy_from_slice(&[1e-3, 1e-25]);
+        learner.adam_step();
+        assert_eq!(learner.adam_m[1], (1.0 - 0.9) * 1e-25);
+        assert_eq!(learner.adam_v[1], 0.0);
+        learner.grads.fill(0.0);
+        for step in 0..1000 {
+            learner.adam_step();
+            for &x in learner.adam_m.iter().chain(&learner.adam_v) {
+                assert!(x == 0.0 || x.is_normal(), "step {step}: moment {x:e}");
+            }
+        }
+        // The first moment has reached zero, the second (times 0.999 a step) is still normal.
+        assert_eq!(learner.adam_m[0], 0.0);
+        assert!(learner.adam_v[0] > 1e-10);
+        assert!(learner.online.iter().all(|p| p.is_finite()));
+    }
 }
