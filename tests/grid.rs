@@ -480,9 +480,12 @@ fn resume_refuses_a_run_written_by_another_configuration() {
     // ... and without a manifest (a grid written before manifests existed) each run's config.ron does.
     std::fs::remove_file(out.join("slice.json")).unwrap();
     refused(grid(&longer), "changed preset");
-    // An emptied config.ron is not this run's configuration either. (The refused resume above wrote
-    // its own manifest before refusing; remove it again.)
-    std::fs::remove_file(out.join("slice.json")).unwrap();
+    // A refused resume writes no manifest of its own (it would claim the slice for the new preset).
+    assert!(
+        !out.join("slice.json").exists(),
+        "a refused resume wrote slice.json"
+    );
+    // An emptied config.ron is not this run's configuration either.
     std::fs::write(&config, "").unwrap();
     refused(grid(&same), "empty config.ron");
 }

@@ -118,26 +118,24 @@ pub fn run_grid(
     }
     std::fs::create_dir_all(&runs_root).map_err(|e| Error::io(&runs_root, e))?;
     let manifest = SliceManifest::new(grid, options.shard);
-    match SliceManifest::read(&options.out)? {
-        Some(found) if options.resume => {
-            if let Some(difference) = found.difference(&manifest) {
-                return Err(Error::Invalid(format!(
-                    "{} belongs to another grid or code version ({difference}): run with --overwrite, or \
-                     into another --out",
-                    options.out.join(SLICE_FILE).display()
-                )));
-            }
-            if found.shard != manifest.shard {
-                return Err(Error::Invalid(format!(
-                    "{} holds slice {} of this grid, not {}: resume it with --shard {}",
-                    options.out.display(),
-                    found.shard,
-                    manifest.shard,
-                    found.shard
-                )));
-            }
+    let found = SliceManifest::read(&options.out)?.filter(|_| options.resume);
+    if let Some(found) = &found {
+        if let Some(difference) = found.difference(&manifest) {
+            return Err(Error::Invalid(format!(
+                "{} belongs to another grid or code version ({difference}): run with --overwrite, or \
+                 into another --out",
+                options.out.join(SLICE_FILE).display()
+            )));
         }
-        _ => manifest.write(&options.out)?,
+        if found.shard != manifest.shard {
+            return Err(Error::Invalid(format!(
+                "{} holds slice {} of this grid, not {}: resume it with --shard {}",
+                options.out.display(),
+                found.shard,
+                manifest.shard,
+                found.shard
+            )));
+        }
     }
 
     let setups: Vec<RunSetup> = options
@@ -160,6 +158,11 @@ pub fn run_grid(
         }
     }
     let kept = setups.len() - todo.len();
+    // Written once the kept runs are known to be of this configuration: a refused resume leaves no
+    // manifest of its own behind (a resumed slice's agrees with it already).
+    if found.is_none() {
+        manifest.write(&options.out)?;
+    }
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
