@@ -10,7 +10,15 @@ use std::path::Path;
 use std::process::Command;
 
 /// What the build depends on besides git's own files: any change here can change the code.
-const CODE: [&str; 5] = ["src", "crates", "Cargo.toml", "Cargo.lock", "build.rs"];
+/// `scenarios` too: its files are compiled into the binary (`src/scenarios.rs`).
+const CODE: [&str; 6] = [
+    "src",
+    "crates",
+    "scenarios",
+    "Cargo.toml",
+    "Cargo.lock",
+    "build.rs",
+];
 
 fn git(args: &[&str]) -> Option<String> {
     let output = Command::new("git").args(args).output().ok()?;

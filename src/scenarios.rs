@@ -1,9 +1,23 @@
 //! Finding scenario files by name: `collect` means `scenarios/tasks/collect.ron`; a path to a `.ron` file
 //! is taken as it is.
+//!
+//! The repository's `scenarios/` directory is embedded in the binary at build time (and so in the Python
+//! wheel), so names resolve from any directory: a name is looked up in the local scenarios directory
+//! first (a local file overrides the built-in one of the same name), then among the built-in files.
+//! A built-in file is handed out as a real file, written once (atomically) into a directory of the
+//! system's temporary directory named after the crate version and a hash of all built-in files, so the
+//! loaders (which read paths and name them in their errors) stay as they are.
 
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use include_dir::{Dir, include_dir};
+use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
+
+/// The repository's `scenarios/` directory, embedded at build time.
+static BUILT_IN: Dir<'static> = include_dir!("$CARGO_MANIFEST_DIR/scenarios");
 
 /// The kinds of scenario file, each in its own folder under the scenarios directory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,32 +88,83 @@ impl Scenarios {
                 ))
             };
         }
-        let path = self.root.join(kind.folder()).join(format!("{name_or_path}.ron"));
+        let relative = Path::new(kind.folder()).join(format!("{name_or_path}.ron"));
+        let path = self.root.join(&relative);
         if path.is_file() {
-            Ok(path)
-        } else {
-            Err(Error::UnknownName {
-                kind: kind.noun(),
-                name: name_or_path.to_string(),
-                known: self.names(kind).join(", "),
-            })
+            return Ok(path);
         }
+        if let Some(file) = BUILT_IN.get_file(&relative) {
+            return materialise(&relative, file.contents());
+        }
+        Err(Error::UnknownName {
+            kind: kind.noun(),
+            name: name_or_path.to_string(),
+            known: self.names(kind).join(", "),
+        })
     }
 
-    /// The names of the files of `kind`, sorted.
+    /// The names of the files of `kind`, sorted: the local directory's and the built-in ones.
     pub fn names(&self, kind: Kind) -> Vec<String> {
+        let ron_stem = |path: &Path| {
+            (path.extension()? == "ron").then(|| path.file_stem()?.to_str().map(str::to_string))?
+        };
         let mut names: Vec<String> = std::fs::read_dir(self.root.join(kind.folder()))
             .into_iter()
             .flatten()
             .flatten()
-            .filter_map(|entry| {
-                let path = entry.path();
-                (path.extension()? == "ron").then(|| path.file_stem()?.to_str().map(str::to_string))?
-            })
+            .filter_map(|entry| ron_stem(&entry.path()))
+            .chain(
+                BUILT_IN
+                    .get_dir(kind.folder())
+                    .into_iter()
+                    .flat_map(|dir| dir.files())
+                    .filter_map(|file| ron_stem(file.path())),
+            )
             .collect();
         names.sort();
+        names.dedup();
         names
     }
+}
+
+/// The directory the built-in files are written to: `<temp>/robobo-lab-scenarios-<version>-<hash>`,
+/// the hash over every built-in file's path and contents, so two builds with different files never share
+/// one.
+fn built_in_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let mut hash = Sha256::new();
+        let mut stack = vec![&BUILT_IN];
+        while let Some(dir) = stack.pop() {
+            for file in dir.files() {
+                hash.update(file.path().to_string_lossy().as_bytes());
+                hash.update([0]);
+                hash.update(file.contents());
+                hash.update([0]);
+            }
+            stack.extend(dir.dirs());
+        }
+        let digest = hash.finalize();
+        let hex: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
+        std::env::temp_dir().join(format!(
+            "robobo-lab-scenarios-{}-{hex}",
+            env!("CARGO_PKG_VERSION")
+        ))
+    })
+}
+
+/// Writes the built-in file `relative` under [`built_in_dir`] unless it is already there with the same
+/// contents, and returns its path.
+fn materialise(relative: &Path, contents: &[u8]) -> Result<PathBuf> {
+    let path = built_in_dir().join(relative);
+    if std::fs::read(&path).is_ok_and(|existing| existing == contents) {
+        return Ok(path);
+    }
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    crate::report::write_atomic(&path, contents)?;
+    Ok(path)
 }
 
 /// The name a file is known by in results: its stem (`scenarios/tasks/collect.ron` -> `collect`).
@@ -128,5 +193,26 @@ mod tests {
             scenarios.resolve(Kind::Task, txt),
             Err(Error::UnknownName { .. })
         ));
+    }
+
+    #[test]
+    fn names_resolve_to_the_built_in_files_without_a_scenarios_directory() {
+        let empty = tempfile::tempdir().unwrap();
+        let scenarios = Scenarios::new(empty.path().join("scenarios"));
+        let path = scenarios.resolve(Kind::Task, "collect").unwrap();
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/tasks/collect.ron");
+        assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(&repo).unwrap());
+        // Nested names too, and the listing of an unknown name shows the built-in names.
+        assert!(scenarios.resolve(Kind::Reward, "seed001/touch_any").is_ok());
+        let unknown = scenarios.resolve(Kind::Grid, "quik").unwrap_err().to_string();
+        assert!(unknown.contains("known: paper, quick, smoke"), "{unknown}");
+        // A local file overrides the built-in one of the same name.
+        let tasks = empty.path().join("scenarios/tasks");
+        std::fs::create_dir_all(&tasks).unwrap();
+        std::fs::write(tasks.join("collect.ron"), "local").unwrap();
+        assert_eq!(
+            scenarios.resolve(Kind::Task, "collect").unwrap(),
+            tasks.join("collect.ron")
+        );
     }
 }

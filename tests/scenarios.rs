@@ -159,3 +159,31 @@ fn a_machine_that_reads_a_signal_the_task_lacks_is_refused_before_training() {
         .to_string();
     assert!(error.contains("battery_level"), "{error}");
 }
+
+/// The scenario files are compiled into the binary: `grid` run from a directory without `scenarios/`
+/// (outside the repository) finds the smoke preset and every task, reward and agent it names, and an
+/// unknown name lists the built-in names.
+#[test]
+fn the_binary_finds_its_scenarios_from_any_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut grid = std::process::Command::new(env!("CARGO_BIN_EXE_robobo-lab"));
+    grid.current_dir(dir.path())
+        .args(["grid", "--preset", "smoke", "--jobs", "2"]);
+    let output = crate::grid::succeed(&mut grid);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.starts_with("9 runs finished"), "{stdout}");
+    assert!(dir.path().join("runs/smoke/report.html").is_file());
+    assert!(!dir.path().join("scenarios").exists());
+
+    let unknown = std::process::Command::new(env!("CARGO_BIN_EXE_robobo-lab"))
+        .current_dir(dir.path())
+        .args(["grid", "--preset", "quik"])
+        .output()
+        .unwrap();
+    assert!(!unknown.status.success());
+    let stderr = String::from_utf8_lossy(&unknown.stderr);
+    assert!(
+        stderr.contains(r#"unknown preset "quik" (known: paper, quick, smoke)"#),
+        "{stderr}"
+    );
+}

@@ -1,0 +1,49 @@
+"""robobo-lab from Python.
+
+- ``gymnasium.make("RoboboLab/Collect-v0", reward="observation")``: every arena task of robobo-lab as a
+  Gymnasium environment (registered when this package is imported), any reward machine by name or path.
+- ``robobo_lab.VectorEnv(task, num_envs=N)`` (or ``gymnasium.make_vec``): N envs stepped in Rust on a
+  thread pool with the GIL released, Gymnasium 1.x autoreset.
+- ``robobo_lab.RewardMachine`` and ``robobo_lab.wrappers.RewardMachineWrapper``: reward machines
+  (reward-fsm) for any Gymnasium env.
+
+The simulator, the reward machines and their composition are the Rust crates' own (robobo-sim,
+reward-fsm, and the root package's ``ShapedTask``); nothing of them is re-implemented here.
+"""
+
+from ._native import (
+    MachineStep,
+    RewardMachine,
+    RewardMachineError,
+    ShapedEnv,
+    reward_names,
+    task_names,
+)
+
+__all__ = [
+    "MachineStep",
+    "RewardMachine",
+    "RewardMachineError",
+    "ShapedEnv",
+    "reward_names",
+    "task_names",
+    "env_id",
+]
+
+
+def env_id(task: str) -> str:
+    """The Gymnasium id of a task name: ``push_home`` -> ``RoboboLab/PushHome-v0``."""
+    return "RoboboLab/" + "".join(part.capitalize() for part in task.split("_")) + "-v0"
+
+
+try:
+    import gymnasium as _gymnasium
+except ImportError:  # Gymnasium is optional: the reward machines work without it.
+    _gymnasium = None
+
+if _gymnasium is not None:
+    from .envs import RoboboEnv, register_envs
+    from .vector import VectorEnv
+
+    __all__ += ["RoboboEnv", "VectorEnv", "register_envs"]
+    register_envs()

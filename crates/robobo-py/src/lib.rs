@@ -1,0 +1,85 @@
+//! robobo-lab from Python: the native module `robobo_lab._native` behind the pure-Python package
+//! `robobo_lab` (python/robobo_lab). It exposes a task composed with a reward machine (the root package's
+//! composition, through [`compose`]), a vector of them stepped on a thread pool with the GIL released, and
+//! reward-fsm's machines on their own, for any environment. The Gymnasium classes are the Python layer's.
+
+mod compose;
+mod env;
+mod machine;
+mod vector;
+
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+create_exception!(
+    _native,
+    RewardMachineError,
+    PyValueError,
+    "A reward machine's error: its message names the file, line and column, and the phase, rule or field at fault."
+);
+
+/// A [`compose::Failure`] as the Python exception it stands for.
+pub(crate) fn raise(failure: compose::Failure) -> PyErr {
+    match failure {
+        compose::Failure::Machine(message) => RewardMachineError::new_err(message),
+        compose::Failure::Invalid(message) => PyValueError::new_err(message),
+    }
+}
+
+/// The arena task names known to the module (built in, and `./scenarios/tasks/*.ron`).
+#[pyfunction]
+fn task_names() -> Vec<String> {
+    compose::task_names()
+}
+
+/// The reward machine names known to the module (built in, and `./scenarios/rewards/*.ron`).
+#[pyfunction]
+fn reward_names() -> Vec<String> {
+    compose::reward_names()
+}
+
+/// The native rate of the composed env (steps per second), for the speed benchmark: `steps` steps of
+/// `task` with `reward` on the calling thread with the GIL released, actions `(7 step + step / 5) mod n`,
+/// resetting with seed `seed + k` after episode `k`; no Python in the loop.
+#[pyfunction]
+#[pyo3(signature = (task, reward, steps, seed = 0))]
+fn native_steps_per_second(
+    py: Python<'_>,
+    task: &str,
+    reward: &str,
+    steps: usize,
+    seed: u64,
+) -> PyResult<f64> {
+    let t = compose::load_task(task).map_err(raise)?;
+    let m = compose::load_machine(reward).map_err(raise)?;
+    let mut env = compose::Composed::new(&t, &m, 0.99, false).map_err(raise)?;
+    py.detach(|| {
+        env.reset(seed)?;
+        let n = env.num_actions();
+        let mut episode = 0;
+        let start = std::time::Instant::now();
+        for step in 0..steps {
+            let s = env.step((step * 7 + step / 5) % n)?;
+            if s.terminated || s.truncated {
+                episode += 1;
+                env.reset(seed + episode)?;
+            }
+        }
+        Ok(steps as f64 / start.elapsed().as_secs_f64())
+    })
+    .map_err(raise)
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("RewardMachineError", m.py().get_type::<RewardMachineError>())?;
+    m.add_function(wrap_pyfunction!(task_names, m)?)?;
+    m.add_function(wrap_pyfunction!(reward_names, m)?)?;
+    m.add_function(wrap_pyfunction!(native_steps_per_second, m)?)?;
+    m.add_class::<env::ShapedEnv>()?;
+    m.add_class::<vector::NativeVectorEnv>()?;
+    m.add_class::<machine::RewardMachine>()?;
+    m.add_class::<machine::MachineStep>()?;
+    Ok(())
+}

@@ -1,0 +1,210 @@
+//! Many composed tasks stepped together in Rust on a thread pool, with the GIL released, following
+//! Gymnasium 1.x's autoreset (next-step mode): the step after an episode's end resets that env (its
+//! action is ignored) and reports reward 0, neither terminated nor truncated.
+
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::compose::{self, Composed, Failure};
+use crate::raise;
+
+/// One env of the vector, with its own stream of episode seeds and its autoreset flag.
+struct Slot {
+    env: Composed,
+    seeds: ChaCha8Rng,
+    needs_reset: bool,
+}
+
+impl Slot {
+    fn reset(&mut self, seed: u64) -> Result<(), Failure> {
+        self.seeds = ChaCha8Rng::seed_from_u64(seed);
+        self.needs_reset = false;
+        self.env.reset(seed)
+    }
+}
+
+/// `num_envs` copies of a task with a reward machine; `reset` and `step` work on all of them at once.
+#[pyclass(module = "robobo_lab._native")]
+pub struct NativeVectorEnv {
+    slots: Vec<Slot>,
+    pool: rayon::ThreadPool,
+    observation_len: usize,
+}
+
+/// The step's arrays: observations `(N, D)`, rewards, terminated, truncated, phase indices and the task's
+/// primary metric.
+type Batch<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+impl NativeVectorEnv {
+    /// Each env's current observation written into one `(N, D)` buffer, which numpy then owns (moved, not
+    /// copied).
+    fn observations<'py>(&self, py: Python<'py>, buffer: Vec<f32>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        buffer
+            .into_pyarray(py)
+            .reshape([self.slots.len(), self.observation_len])
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+}
+
+#[pymethods]
+impl NativeVectorEnv {
+    /// `num_envs` envs of task `task` with machine `reward` (names or paths), stepped on `threads` threads
+    /// (0: `RAYON_NUM_THREADS`, else one per core).
+    #[new]
+    #[pyo3(signature = (task, reward, num_envs, phase_observation = false, gamma = 0.99, threads = 0))]
+    fn new(
+        task: &str,
+        reward: &str,
+        num_envs: usize,
+        phase_observation: bool,
+        gamma: f64,
+        threads: usize,
+    ) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs must be at least 1"));
+        }
+        let t = compose::load_task(task).map_err(raise)?;
+        let m = compose::load_machine(reward).map_err(raise)?;
+        let slots = (0..num_envs)
+            .map(|i| {
+                Ok(Slot {
+                    env: Composed::new(&t, &m, gamma, phase_observation).map_err(raise)?,
+                    seeds: ChaCha8Rng::seed_from_u64(i as u64),
+                    needs_reset: false,
+                })
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let observation_len = slots[0].env.observation().len();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| PyValueError::new_err(format!("cannot start the thread pool: {e}")))?;
+        Ok(NativeVectorEnv {
+            slots,
+            pool,
+            observation_len,
+        })
+    }
+
+    /// The number of envs.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// The number of threads stepping them.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Resets every env, env `i` with `seeds[i]`; returns the observations `(N, D)`.
+    fn reset<'py>(&mut self, py: Python<'py>, seeds: Vec<u64>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        if seeds.len() != self.slots.len() {
+            return Err(PyValueError::new_err(format!(
+                "expected {} seeds (one per env), found {}",
+                self.slots.len(),
+                seeds.len()
+            )));
+        }
+        let d = self.observation_len;
+        let mut buffer = vec![0.0f32; self.slots.len() * d];
+        let (slots, pool) = (&mut self.slots, &self.pool);
+        py.detach(|| {
+            pool.install(|| {
+                slots
+                    .par_iter_mut()
+                    .zip(buffer.par_chunks_mut(d))
+                    .zip(seeds.par_iter())
+                    .try_for_each(|((slot, out), &seed)| {
+                        slot.reset(seed)?;
+                        out.copy_from_slice(slot.env.observation());
+                        Ok(())
+                    })
+            })
+        })
+        .map_err(raise)?;
+        self.observations(py, buffer)
+    }
+
+    /// Steps env `i` with `actions[i]` (an integer array of length N), or resets it if its episode ended
+    /// on the previous step. Returns `(observations, rewards, terminated, truncated, phases, primary)`.
+    fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<Batch<'py>> {
+        let actions: PyReadonlyArray1<'py, i64> = actions.extract().map_err(|_| {
+            PyTypeError::new_err(format!(
+                "actions must be a 1-D integer array of {} entries (one per env)",
+                self.slots.len()
+            ))
+        })?;
+        let n = self.slots.len();
+        if actions.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "expected {n} actions (one per env), found {}",
+                actions.len()
+            )));
+        }
+        let actions = actions.as_array().to_vec();
+        let d = self.observation_len;
+        let mut buffer = vec![0.0f32; n * d];
+        let mut rewards = vec![0.0f32; n];
+        let mut terminated = vec![false; n];
+        let mut truncated = vec![false; n];
+        let mut phases = vec![0i64; n];
+        let mut primary = vec![0.0f64; n];
+        let (slots, pool) = (&mut self.slots, &self.pool);
+        py.detach(|| {
+            pool.install(|| {
+                slots
+                    .par_iter_mut()
+                    .zip(buffer.par_chunks_mut(d))
+                    .zip(rewards.par_iter_mut())
+                    .zip(terminated.par_iter_mut())
+                    .zip(truncated.par_iter_mut())
+                    .zip(phases.par_iter_mut())
+                    .zip(primary.par_iter_mut())
+                    .zip(actions.par_iter())
+                    .try_for_each(
+                        |(((((((slot, out), reward), term), trunc), phase), metric), &action)| {
+                            if slot.needs_reset {
+                                let seed = slot.seeds.next_u64();
+                                slot.needs_reset = false;
+                                slot.env.reset(seed)?;
+                            } else {
+                                let action = usize::try_from(action)
+                                    .map_err(|_| Failure::Invalid(format!("action {action} is negative")))?;
+                                let step = slot.env.step(action)?;
+                                *reward = step.reward;
+                                *term = step.terminated;
+                                *trunc = step.truncated;
+                                slot.needs_reset = step.terminated || step.truncated;
+                            }
+                            out.copy_from_slice(slot.env.observation());
+                            *phase = slot.env.machine().phase() as i64;
+                            *metric = slot.env.sim().episode_metrics().primary;
+                            Ok(())
+                        },
+                    )
+            })
+        })
+        .map_err(raise)?;
+        Ok((
+            self.observations(py, buffer)?,
+            rewards.into_pyarray(py),
+            terminated.into_pyarray(py),
+            truncated.into_pyarray(py),
+            phases.into_pyarray(py),
+            primary.into_pyarray(py),
+        ))
+    }
+}
