@@ -49,7 +49,8 @@ def vector(task, reward, num_envs, steps, threads):
     start = time.perf_counter()
     for a in actions:
         vec.step(a)
-    return calls * num_envs / (time.perf_counter() - start), vec.native.threads
+    # One env is stepped on the calling thread, without the pool.
+    return calls * num_envs / (time.perf_counter() - start), 1 if num_envs == 1 else vec.native.threads
 
 
 def main():
@@ -76,7 +77,7 @@ def main():
         print(f"{task}_vector_env_{n}_per_thread {rate / threads:.0f} steps/s/thread")
         if n == 64:
             print(f"vector64_per_core_vs_native {rate / threads / native:.3f} ratio")
-    print(f"vector_threads {rates[0][1]} threads")
+    print(f"vector_threads {threads} threads")
     cartpole = median_rate(args.runs, lambda: single("CartPole-v1", steps))
     print(f"cartpole_random {cartpole:.0f} steps/s")
     print(f"cpus_available {len(os.sched_getaffinity(0))} cpus")

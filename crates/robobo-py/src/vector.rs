@@ -27,6 +27,44 @@ impl Slot {
     }
 }
 
+/// What one env's step gave.
+struct SlotStep {
+    reward: f32,
+    terminated: bool,
+    truncated: bool,
+    phase: i64,
+    primary: f64,
+}
+
+/// Steps one env with `action` (or resets it, if its episode ended on the previous step) and writes its
+/// observation to `out`.
+fn step_slot(slot: &mut Slot, action: i64, out: &mut [f32]) -> Result<SlotStep, Failure> {
+    let mut result = SlotStep {
+        reward: 0.0,
+        terminated: false,
+        truncated: false,
+        phase: 0,
+        primary: 0.0,
+    };
+    if slot.needs_reset {
+        let seed = slot.seeds.next_u64();
+        slot.needs_reset = false;
+        slot.env.reset(seed)?;
+    } else {
+        let action =
+            usize::try_from(action).map_err(|_| Failure::Invalid(format!("action {action} is negative")))?;
+        let step = slot.env.step(action)?;
+        result.reward = step.reward;
+        result.terminated = step.terminated;
+        result.truncated = step.truncated;
+        slot.needs_reset = step.terminated || step.truncated;
+    }
+    out.copy_from_slice(slot.env.observation());
+    result.phase = slot.env.machine().phase() as i64;
+    result.primary = slot.env.sim().episode_metrics().primary;
+    Ok(result)
+}
+
 /// `num_envs` copies of a task with a reward machine; `reset` and `step` work on all of them at once.
 #[pyclass(module = "robobo_lab._native")]
 pub struct NativeVectorEnv {
@@ -157,47 +195,29 @@ impl NativeVectorEnv {
         let actions = actions.as_array().to_vec();
         let d = self.observation_len;
         let mut buffer = vec![0.0f32; n * d];
-        let mut rewards = vec![0.0f32; n];
-        let mut terminated = vec![false; n];
-        let mut truncated = vec![false; n];
-        let mut phases = vec![0i64; n];
-        let mut primary = vec![0.0f64; n];
         let (slots, pool) = (&mut self.slots, &self.pool);
-        py.detach(|| {
-            pool.install(|| {
-                slots
-                    .par_iter_mut()
-                    .zip(buffer.par_chunks_mut(d))
-                    .zip(rewards.par_iter_mut())
-                    .zip(terminated.par_iter_mut())
-                    .zip(truncated.par_iter_mut())
-                    .zip(phases.par_iter_mut())
-                    .zip(primary.par_iter_mut())
-                    .zip(actions.par_iter())
-                    .try_for_each(
-                        |(((((((slot, out), reward), term), trunc), phase), metric), &action)| {
-                            if slot.needs_reset {
-                                let seed = slot.seeds.next_u64();
-                                slot.needs_reset = false;
-                                slot.env.reset(seed)?;
-                            } else {
-                                let action = usize::try_from(action)
-                                    .map_err(|_| Failure::Invalid(format!("action {action} is negative")))?;
-                                let step = slot.env.step(action)?;
-                                *reward = step.reward;
-                                *term = step.terminated;
-                                *trunc = step.truncated;
-                                slot.needs_reset = step.terminated || step.truncated;
-                            }
-                            out.copy_from_slice(slot.env.observation());
-                            *phase = slot.env.machine().phase() as i64;
-                            *metric = slot.env.sim().episode_metrics().primary;
-                            Ok(())
-                        },
-                    )
+        let outcomes: Vec<SlotStep> = py
+            .detach(|| {
+                if slots.len() == 1 {
+                    // One env: stepped on this thread, without a round trip through the pool.
+                    step_slot(&mut slots[0], actions[0], &mut buffer).map(|o| vec![o])
+                } else {
+                    pool.install(|| {
+                        slots
+                            .par_iter_mut()
+                            .zip(buffer.par_chunks_mut(d))
+                            .zip(actions.par_iter())
+                            .map(|((slot, out), &action)| step_slot(slot, action, out))
+                            .collect()
+                    })
+                }
             })
-        })
-        .map_err(raise)?;
+            .map_err(raise)?;
+        let rewards: Vec<f32> = outcomes.iter().map(|o| o.reward).collect();
+        let terminated: Vec<bool> = outcomes.iter().map(|o| o.terminated).collect();
+        let truncated: Vec<bool> = outcomes.iter().map(|o| o.truncated).collect();
+        let phases: Vec<i64> = outcomes.iter().map(|o| o.phase).collect();
+        let primary: Vec<f64> = outcomes.iter().map(|o| o.primary).collect();
         Ok((
             self.observations(py, buffer)?,
             rewards.into_pyarray(py),
