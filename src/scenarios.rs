@@ -163,7 +163,7 @@ fn materialise(relative: &Path, contents: &[u8]) -> Result<PathBuf> {
     if let Some(parent) = path.parent() {
         std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
     }
-    crate::report::write_atomic(&path, contents)?;
+    crate::files::write_atomic(&path, contents)?;
     Ok(path)
 }
 
