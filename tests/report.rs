@@ -49,7 +49,12 @@ fn synthetic_runs(seeds: u64, episodes: usize) -> Vec<RunSeries> {
                     final_metric: top + rng.random_range(-0.2..0.2),
                     secondary: Secondary {
                         collisions_per_episode: seed as f64,
-                        steps_to_deliver: (task == "push_home").then(|| vec![Some(10 + seed as u32), None]),
+                        can_deliver: task == "push_home",
+                        steps_to_deliver: if task == "push_home" {
+                            vec![Some(10 + seed as u32), None]
+                        } else {
+                            vec![None, None]
+                        },
                     },
                 });
             }

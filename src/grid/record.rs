@@ -205,8 +205,8 @@ pub struct RunResult {
     /// Wall time of the whole run (s).
     pub wall_s: f64,
     /// Whether the task has a block to deliver (a target area): then `eval_steps_to_deliver` is a
-    /// secondary metric. Absent in results written before it existed: then whether any episode
-    /// delivered.
+    /// secondary metric. Absent (false) in results written before it existed: then the report counts
+    /// deliveries for a task when any of its runs delivered.
     #[serde(default)]
     pub can_deliver: bool,
 }
@@ -214,7 +214,6 @@ pub struct RunResult {
 impl RunResult {
     /// The run as the report takes it: plain data, the metric with its unit, the secondary metrics.
     pub fn series(&self) -> crate::report::RunSeries {
-        let delivers = self.can_deliver || self.eval_steps_to_deliver.iter().any(Option::is_some);
         crate::report::RunSeries {
             task: self.task.clone(),
             reward: self.reward.clone(),
@@ -224,7 +223,8 @@ impl RunResult {
             final_metric: self.final_metric,
             secondary: crate::report::Secondary {
                 collisions_per_episode: self.eval_collisions,
-                steps_to_deliver: delivers.then(|| self.eval_steps_to_deliver.clone()),
+                can_deliver: self.can_deliver,
+                steps_to_deliver: self.eval_steps_to_deliver.clone(),
             },
         }
     }

@@ -48,9 +48,11 @@ impl Metric {
 pub struct Secondary {
     /// Agent steps in contact with a wall or obstacle, per evaluation episode (mean). Lower is better.
     pub collisions_per_episode: f64,
-    /// For a task where a block can be delivered: the step at which each evaluation episode delivered
-    /// it (`None`: not delivered). `None` for other tasks.
-    pub steps_to_deliver: Option<Vec<Option<u32>>>,
+    /// Whether the task has a block to deliver (then deliveries are a secondary metric of every cell of
+    /// the task; so they are too when any run of the task delivered).
+    pub can_deliver: bool,
+    /// The step at which each evaluation episode delivered the block (`None`: not delivered).
+    pub steps_to_deliver: Vec<Option<u32>>,
 }
 
 /// A cell of the grid: one task and one reward function.

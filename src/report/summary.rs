@@ -156,8 +156,14 @@ pub fn summarise(runs: &[RunSeries], bootstrap_seed: u64) -> Result<Summary, Rep
     let grouped = group_by_cell(runs)?;
     let mut cells = Vec::with_capacity(grouped.len());
     let mut secondary = Vec::with_capacity(grouped.len());
+    let delivers = |task: &str| {
+        (runs.iter()).any(|r| {
+            r.task == task
+                && (r.secondary.can_deliver || r.secondary.steps_to_deliver.iter().any(Option::is_some))
+        })
+    };
     for ((task, reward), runs) in &grouped {
-        secondary.push(secondary_cell(task, reward, runs));
+        secondary.push(secondary_cell(task, reward, runs, delivers(task)));
         let final_metrics: Vec<f64> = runs.iter().map(|r| r.final_metric).collect();
         let seed = cell_seed(bootstrap_seed, task, reward);
         // The grouping guarantees at least one finite value per cell, so these are all `Some`.
@@ -195,31 +201,26 @@ pub fn summarise(runs: &[RunSeries], bootstrap_seed: u64) -> Result<Summary, Rep
     })
 }
 
-fn secondary_cell(task: &str, reward: &str, runs: &[&RunSeries]) -> SecondaryCell {
+/// A cell's secondary metrics; `delivers`: whether the task has deliveries to count (see
+/// [`super::Secondary::can_deliver`]).
+fn secondary_cell(task: &str, reward: &str, runs: &[&RunSeries], delivers: bool) -> SecondaryCell {
     let collisions = runs
         .iter()
         .map(|r| r.secondary.collisions_per_episode)
         .sum::<f64>()
         / runs.len().max(1) as f64;
-    let deliveries: Option<Vec<Option<u32>>> = runs
-        .iter()
-        .any(|r| r.secondary.steps_to_deliver.is_some())
-        .then(|| {
-            (runs.iter())
-                .flat_map(|r| r.secondary.steps_to_deliver.iter().flatten().copied())
-                .collect()
-        });
-    let mut steps: Vec<f64> = (deliveries.iter().flatten().flatten())
-        .map(|&s| f64::from(s))
+    let episodes: Vec<Option<u32>> = (runs.iter())
+        .flat_map(|r| r.secondary.steps_to_deliver.iter().copied())
         .collect();
+    let mut steps: Vec<f64> = episodes.iter().flatten().map(|&s| f64::from(s)).collect();
     steps.sort_by(f64::total_cmp);
     SecondaryCell {
         task: task.to_string(),
         reward: reward.to_string(),
         seeds: runs.len(),
         collisions_per_episode: collisions,
-        delivered: deliveries.as_ref().map(|d| (steps.len(), d.len())),
-        median_steps_to_deliver: median(&steps),
+        delivered: delivers.then_some((steps.len(), episodes.len())),
+        median_steps_to_deliver: if delivers { median(&steps) } else { None },
     }
 }
 
