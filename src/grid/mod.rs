@@ -76,9 +76,10 @@ pub struct GridOutcome {
     pub ran: usize,
 }
 
-/// The directory of run `key` under the grid's output directory.
-pub fn run_dir(out: &Path, key: &RunKey) -> PathBuf {
-    out.join("runs").join(key.id())
+/// The directory of the run with id `id` ([`RunKey::id`], [`RunResult::id`]) under the grid's output
+/// directory.
+pub fn run_dir(out: &Path, id: &str) -> PathBuf {
+    out.join("runs").join(id)
 }
 
 /// Reads a finished run's result, if it has one.
@@ -147,7 +148,7 @@ pub fn run_grid(
     let mut slots: Vec<Option<RunResult>> = vec![None; setups.len()];
     let mut todo = Vec::new();
     for (i, setup) in setups.iter().enumerate() {
-        let dir = run_dir(&options.out, &setup.key);
+        let dir = run_dir(&options.out, &setup.key.id());
         match read_result(&dir)? {
             Some(result) => {
                 setup.check_same_config(&dir)?;
@@ -181,7 +182,7 @@ pub fn run_grid(
                 let started = Instant::now();
                 let gif = (setup.key.seed == grid.preset.file.first_seed && grid.preset.file.gifs)
                     .then(|| gifs.join(format!("{}.gif", setup.key.cell())));
-                match run::execute(setup, &run_dir(out, &setup.key), gif.as_deref(), started) {
+                match run::execute(setup, &run_dir(out, &setup.key.id()), gif.as_deref(), started) {
                     Ok(result) => {
                         on_event(RunEvent::Finished(&result));
                         finished

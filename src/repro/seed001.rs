@@ -307,10 +307,7 @@ pub fn run_seed001(options: &Seed001Options) -> Result<Seed001Report> {
             else {
                 continue;
             };
-            let key = (grid::runs_of(&validated.preset).into_iter())
-                .find(|k| k.id() == result.id)
-                .ok_or_else(|| bad(format!("run {} is not in its grid", result.id)))?;
-            let dir = run_dir(&grid_options.out, &key);
+            let dir = run_dir(&grid_options.out, &result.id);
             runs.push(record_of(cell, options.cells[cell].target, result, &dir)?);
         }
     }

@@ -9,6 +9,33 @@ use reward_fsm::{BoundMachine, Counterfactual, Machine};
 
 use crate::{RewardMachineError, compose, raise};
 
+/// A [`MachineStep`] from a step's or a counterfactual's outcome (`reward_fsm::StepOutcome` and
+/// `CounterfactualOutcome` have the same fields), naming phases and terms by index without collecting
+/// the machine's name lists on every step.
+macro_rules! machine_step {
+    ($machine:expr, $o:expr) => {{
+        let (machine, o) = ($machine, $o);
+        let phase_name = |i: usize| machine.phase_names().nth(i).unwrap_or_default().to_string();
+        MachineStep {
+            reward: o.reward,
+            phase: phase_name(o.phase),
+            next_phase: phase_name(o.next_phase),
+            phase_index: o.phase,
+            next_phase_index: o.next_phase,
+            terminated: o.terminated(),
+            truncated: o.truncated(),
+            transition: o.transition.map(|t| t.name.to_string()),
+            termination: o.termination.map(|t| t.reason.to_string()),
+            bonus: o.bonus,
+            terminal_reward: o.terminal_reward,
+            shaping: o.shaping,
+            term_rewards: (machine.term_names().iter().cloned())
+                .zip(o.terms.iter().copied())
+                .collect(),
+        }
+    }};
+}
+
 /// What one step of a machine gave (or, from `counterfactuals`, would have given from one phase).
 #[pyclass(module = "robobo_lab._native", get_all, frozen)]
 pub struct MachineStep {
@@ -185,24 +212,10 @@ impl RewardMachine {
     fn step(&mut self, values: &Bound<'_, PyAny>) -> PyResult<MachineStep> {
         let v = self.values(values)?;
         let (bound, _) = self.bound()?;
-        let names: Vec<String> = bound.machine().phase_names().map(str::to_string).collect();
-        let terms: Vec<String> = bound.machine().term_names().to_vec();
+        // The outcome borrows the bound machine; its names come from the shared definition (an `Arc`).
+        let machine = bound.machine().clone();
         let o = bound.step(&v).map_err(machine_error)?;
-        Ok(MachineStep {
-            reward: o.reward,
-            phase: names[o.phase].clone(),
-            next_phase: names[o.next_phase].clone(),
-            phase_index: o.phase,
-            next_phase_index: o.next_phase,
-            terminated: o.terminated(),
-            truncated: o.truncated(),
-            transition: o.transition.map(|t| t.name.to_string()),
-            termination: o.termination.map(|t| t.reason.to_string()),
-            bonus: o.bonus,
-            terminal_reward: o.terminal_reward,
-            shaping: o.shaping,
-            term_rewards: terms.into_iter().zip(o.terms.iter().copied()).collect(),
-        })
+        Ok(machine_step!(&machine, o))
     }
 
     /// What a step with `values` would give from every phase (counterfactual experience, CRM): one
@@ -213,27 +226,11 @@ impl RewardMachine {
         let mut out = std::mem::take(&mut self.counterfactuals);
         let (bound, _) = self.bound()?;
         let result = bound.evaluate_from_every_phase(&v, &mut out);
-        let names: Vec<String> = bound.machine().phase_names().map(str::to_string).collect();
-        let terms: Vec<String> = bound.machine().term_names().to_vec();
         let steps = result.map_err(machine_error).and_then(|()| {
-            (0..names.len())
+            (0..bound.num_phases())
                 .map(|u| {
                     let o = bound.counterfactual(u).map_err(machine_error)?;
-                    Ok(MachineStep {
-                        reward: o.reward,
-                        phase: names[o.phase].clone(),
-                        next_phase: names[o.next_phase].clone(),
-                        phase_index: o.phase,
-                        next_phase_index: o.next_phase,
-                        terminated: o.terminated(),
-                        truncated: o.truncated(),
-                        transition: o.transition.map(|t| t.name.to_string()),
-                        termination: o.termination.map(|t| t.reason.to_string()),
-                        bonus: o.bonus,
-                        terminal_reward: o.terminal_reward,
-                        shaping: o.shaping,
-                        term_rewards: terms.iter().cloned().zip(o.terms.iter().copied()).collect(),
-                    })
+                    Ok(machine_step!(bound.machine(), o))
                 })
                 .collect::<PyResult<Vec<_>>>()
         });

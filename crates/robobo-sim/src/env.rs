@@ -228,7 +228,8 @@ impl Env {
         let facts = StepFacts {
             contact,
             collided,
-            all_food_collected: self.world.food.iter().all(|f| !f.alive),
+            // Derived from the signal just written (food left in the arena), not counted again.
+            all_food_collected: self.signals[idx::FOOD_REMAINING] == 0.0,
             delivered: self.metrics.delivered,
         };
         let terminated = self.task.kind.rules().step(&facts, &mut self.success);
