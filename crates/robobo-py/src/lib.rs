@@ -13,6 +13,8 @@ mod vector;
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 create_exception!(
     _native,
@@ -42,8 +44,10 @@ fn reward_names() -> Vec<String> {
 }
 
 /// The native rate of the composed env (steps per second), for the speed benchmark: `steps` steps of
-/// `task` with `reward` on the calling thread with the GIL released, actions `(7 step + step / 5) mod n`,
-/// resetting with seed `seed + k` after episode `k`; no Python in the loop.
+/// `task` with `reward` on the calling thread with the GIL released, actions drawn uniformly at random (a
+/// ChaCha8 stream seeded with `seed`: the same distribution as the benchmark's Python loops, so the
+/// robot collides and sees as often), resetting with seed `seed + k` after episode `k`; no Python in the
+/// loop.
 #[pyfunction]
 #[pyo3(signature = (task, reward, steps, seed = 0))]
 fn native_steps_per_second(
@@ -58,11 +62,12 @@ fn native_steps_per_second(
     let mut env = compose::Composed::new(&t, &m, 0.99, false).map_err(raise)?;
     py.detach(|| {
         env.reset(seed)?;
-        let n = env.num_actions();
+        let n = env.num_actions() as u64;
+        let mut actions = ChaCha8Rng::seed_from_u64(seed);
         let mut episode = 0;
         let start = std::time::Instant::now();
-        for step in 0..steps {
-            let s = env.step((step * 7 + step / 5) % n)?;
+        for _ in 0..steps {
+            let s = env.step((actions.next_u64() % n) as usize)?;
             if s.terminated || s.truncated {
                 episode += 1;
                 env.reset(seed + episode)?;

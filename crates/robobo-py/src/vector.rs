@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::sync::Mutex;
 
 use crate::compose::{self, Composed, Failure};
 use crate::raise;
@@ -63,6 +64,66 @@ fn step_slot(slot: &mut Slot, action: i64, out: &mut [f32]) -> Result<SlotStep, 
     result.phase = slot.env.machine().phase() as i64;
     result.primary = slot.env.sim().episode_metrics().primary;
     Ok(result)
+}
+
+/// One step's work: each env a claim that any stepping thread may take. Thread `t` starts at the first env
+/// of its own contiguous share (so while the threads keep pace, an env is stepped on the same thread every
+/// time and stays in that core's cache) and then takes any env still unclaimed, so a thread slowed by a
+/// costly reset or by the machine is helped by the others instead of being waited for, and the threads
+/// finish within one env's step of each other. (Claims of one env measured better than of four: the
+/// vector env at 64 envs on two threads kept 0.83-0.88 of two native loops' per-core rate, against
+/// 0.79-0.83.)
+struct Claims<'a> {
+    claims: Vec<Mutex<Option<Claim<'a>>>>,
+    threads: usize,
+}
+
+/// One env with its action and the places for its observation and result.
+struct Claim<'a> {
+    slot: &'a mut Slot,
+    out: &'a mut [f32],
+    action: i64,
+    result: &'a mut Option<Result<SlotStep, Failure>>,
+}
+
+impl<'a> Claims<'a> {
+    fn new(
+        slots: &'a mut [Slot],
+        out: &'a mut [f32],
+        actions: &[i64],
+        results: &'a mut [Option<Result<SlotStep, Failure>>],
+        d: usize,
+        threads: usize,
+    ) -> Self {
+        let claims = (slots.iter_mut())
+            .zip(out.chunks_mut(d))
+            .zip(actions)
+            .zip(results.iter_mut())
+            .map(|(((slot, out), &action), result)| {
+                Mutex::new(Some(Claim {
+                    slot,
+                    out,
+                    action,
+                    result,
+                }))
+            })
+            .collect();
+        Claims { claims, threads }
+    }
+
+    /// Steps every env not yet claimed, beginning with thread `thread`'s own share.
+    fn step_all(&self, thread: usize) {
+        let n = self.claims.len();
+        let start = thread * n / self.threads;
+        for i in (start..n).chain(0..start) {
+            // An env another thread holds is being claimed already; a poisoned lock cannot happen (a step
+            // returns its failure instead of panicking) and is skipped like a claimed one.
+            let claimed = self.claims[i].try_lock().ok().and_then(|mut c| c.take());
+            if let Some(claim) = claimed {
+                *claim.result = Some(step_slot(claim.slot, claim.action, claim.out));
+            }
+        }
+    }
 }
 
 /// `num_envs` copies of a task with a reward machine; `reset` and `step` work on all of them at once.
@@ -225,39 +286,19 @@ impl NativeVectorEnv {
         let actions = actions.as_array().to_vec();
         let d = self.observation_len;
         let mut buffer = vec![0.0f32; n * d];
-        // Contiguous shares of the envs, one per stepping thread: the first on this thread, the others on
-        // the pool's workers meanwhile.
-        let share = n.div_ceil(self.threads);
         let mut results: Vec<Option<Result<SlotStep, Failure>>> = (0..n).map(|_| None).collect();
-        let step_share = |slots: &mut [Slot], out: &mut [f32], actions: &[i64], results: &mut [Option<_>]| {
-            for (((slot, out), &action), result) in (slots.iter_mut())
-                .zip(out.chunks_mut(d))
-                .zip(actions)
-                .zip(results.iter_mut())
-            {
-                *result = Some(step_slot(slot, action, out));
-            }
-        };
-        let (slots, pool) = (&mut self.slots, &self.pool);
+        let (slots, pool, threads) = (&mut self.slots, &self.pool, self.threads);
         py.detach(|| {
-            let mut shares = (slots.chunks_mut(share))
-                .zip(buffer.chunks_mut(share * d))
-                .zip(actions.chunks(share))
-                .zip(results.chunks_mut(share));
-            let mine = shares.next();
-            let step_mine = || {
-                if let Some((((slots, out), actions), results)) = mine {
-                    step_share(slots, out, actions, results);
-                }
-            };
+            let claims = Claims::new(slots, &mut buffer, &actions, &mut results, d, threads);
             match pool {
                 Some(pool) => pool.in_place_scope(|scope| {
-                    for (((slots, out), actions), results) in shares {
-                        scope.spawn(move |_| step_share(slots, out, actions, results));
+                    for thread in 1..threads {
+                        let claims = &claims;
+                        scope.spawn(move |_| claims.step_all(thread));
                     }
-                    step_mine();
+                    claims.step_all(0);
                 }),
-                None => step_mine(),
+                None => claims.step_all(0),
             }
         });
         let outcomes: Vec<SlotStep> = (results.into_iter())
