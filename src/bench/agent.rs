@@ -17,8 +17,9 @@
 //!   update here) times updates per second, and its fraction of one core's FP32 peak ([`Peak`]:
 //!   detected SIMD width and FMA, an assumed 2 FMA units, the nominal clock); `cpu_fp32_measured_peak`
 //!   and `of_measured_peak`: the same against the core's measured throughput in a loop of independent
-//!   AVX-512 fused multiply-adds ([`agent::fma_probe`], interleaved with the updates), both on-CPU,
-//!   which shows how many FMA units and what clock the core really gives under AVX-512 load.
+//!   AVX-512 fused multiply-adds ([`agent::fma_probe`]), both on-CPU, the median over rounds of the
+//!   fraction within a round (the updates, then the probe for about as long), which shows how many FMA
+//!   units and what clock the core really gives under AVX-512 load.
 //! - acting: candle forward + argmax; the agent's kernel forward on a batch of one; the agent's plain
 //!   forward from the flat weights (what `act_greedy` uses); a batched choice for 16 observations.
 //! - `cnn_4x64x64`: seed 001's convolutional Q-network (`scenarios/agents/seed001/cnn.ron`'s layers)
@@ -146,23 +147,31 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     let (mut fused_runs, mut generic_runs) = (Vec::new(), Vec::new());
     updates_per_s(200, &batches, |b| Ok(fused.train_on_batch(b)?))?;
     updates_per_s(200, &batches, |b| Ok(generic.train_on_batch(b)?))?;
-    // The core's measured FMA throughput, interleaved with the updates so that both see the same load;
-    // the fraction of it is taken on-CPU (on a shared core, wall time counts other processes' turns).
-    let (mut peak_runs, mut fused_cpu_runs) = (Vec::new(), Vec::new());
-    for _ in 0..runs.max(1) {
+    // The core's measured FMA throughput, in rounds with the updates: each round times 500 fused updates
+    // and then the probe for about as long (a tenth of a second each), both on-CPU (on a shared core, wall
+    // time counts other processes' turns), and the fraction is the median of the rounds' own fractions.
+    // This machine's core gave the probe anything from 85 to 128 GFLOP/s within minutes (a host's other
+    // guest on the same physical core); a drift slower than a round cancels in its fraction, where a
+    // median of updates over a median of probes, taken apart, would not.
+    let flops = fused.update_flops(BATCH);
+    let (mut peak_runs, mut fused_cpu_runs, mut fractions) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..4 * runs.max(1) {
         let before = super::thread_cpu_ns();
-        fused_runs.push(updates_per_s(2000, &batches, |b| Ok(fused.train_on_batch(b)?))?);
-        fused_cpu_runs.extend(per_cpu_second(2000.0, before));
-        generic_runs.push(updates_per_s(1000, &batches, |b| Ok(generic.train_on_batch(b)?))?);
+        fused_runs.push(updates_per_s(500, &batches, |b| Ok(fused.train_on_batch(b)?))?);
+        let fused_cpu = per_cpu_second(500.0, before);
         let before = super::thread_cpu_ns();
-        if let Some(flops) = agent::fma_probe(2_000_000) {
-            peak_runs.extend(per_cpu_second(flops / 1e9, before));
+        let peak = agent::fma_probe(20_000_000).and_then(|probe| per_cpu_second(probe / 1e9, before));
+        if let (Some(fused_cpu), Some(peak)) = (fused_cpu, peak) {
+            fused_cpu_runs.push(fused_cpu);
+            peak_runs.push(peak);
+            fractions.push(flops * fused_cpu / 1e9 / peak);
         }
+        generic_runs.push(updates_per_s(250, &batches, |b| Ok(generic.train_on_batch(b)?))?);
     }
     let (fused_ups, generic_ups) = (super::median(&fused_runs), super::median(&generic_runs));
     let measured_peak = (!peak_runs.is_empty()).then(|| super::median(&peak_runs));
     let fused_cpu_ups = (!fused_cpu_runs.is_empty()).then(|| super::median(&fused_cpu_runs));
-    let flops = fused.update_flops(BATCH);
+    let fraction = (!fractions.is_empty()).then(|| super::median(&fractions));
     let peak = Peak::of_this_cpu();
 
     let candle_act = median_result(runs, || {
@@ -246,7 +255,7 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
             "%",
         ),
     ]);
-    if let (Some(measured), Some(fused_cpu_ups)) = (measured_peak, fused_cpu_ups) {
+    if let (Some(measured), Some(fused_cpu_ups), Some(fraction)) = (measured_peak, fused_cpu_ups, fraction) {
         figures.extend([
             Figure::new(
                 "agent cpu_fp32_measured_peak (AVX-512 FMA loop, 16 chains, on-CPU)",
@@ -259,8 +268,8 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
                 "GFLOP/s",
             ),
             Figure::new(
-                "agent fused_step of_measured_peak (on-CPU)",
-                100.0 * flops * fused_cpu_ups / 1e9 / measured,
+                "agent fused_step of_measured_peak (on-CPU, median of rounds)",
+                100.0 * fraction,
                 "%",
             ),
         ]);

@@ -128,7 +128,18 @@ impl Avx512 {
         }
     }
 
-    /// [`to_batch_major`] with AVX-512 gathers: 16 values of a column per instruction.
+    /// [`to_feature_major`] with AVX-512, a 16 x 16 block per register transpose.
+    pub fn to_feature_major(self, rows: &[f32], batch: usize, n: usize, bp: usize, t: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `self` exists only when AVX-512F was detected on this CPU.
+        unsafe {
+            x86::to_feature_major(rows, batch, n, bp, t)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (rows, batch, n, bp, t);
+    }
+
+    /// [`to_batch_major`] with AVX-512, a 16 x 16 block per register transpose.
     pub fn to_batch_major(self, t: &[f32], batch: usize, n: usize, bp: usize, rows: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `self` exists only when AVX-512F was detected on this CPU.
@@ -163,9 +174,10 @@ impl Avx512 {
     }
 }
 
-/// Batch-major `rows` (`batch x n`) into feature-major `t` (`n x bp`), the padding columns zeroed.
-/// In blocks of 16 x 16, so that both sides stay within a few cache lines per block.
-pub(crate) fn to_feature_major(rows: &[f32], batch: usize, n: usize, bp: usize, t: &mut [f32]) {
+/// Batch-major `rows` (`batch x n`) into feature-major `t` (`n x bp`), the padding columns zeroed: the
+/// plain loop that [`Avx512::to_feature_major`] is tested against.
+#[cfg(test)]
+fn to_feature_major(rows: &[f32], batch: usize, n: usize, bp: usize, t: &mut [f32]) {
     for k0 in (0..n).step_by(LANES) {
         let k1 = (k0 + LANES).min(n);
         for b0 in (0..batch).step_by(LANES) {
@@ -183,8 +195,10 @@ pub(crate) fn to_feature_major(rows: &[f32], batch: usize, n: usize, bp: usize, 
     }
 }
 
-/// Feature-major `t` (`n x bp`) into batch-major `rows` (`batch x n`), in blocks of 16 x 16.
-pub(crate) fn to_batch_major(t: &[f32], batch: usize, n: usize, bp: usize, rows: &mut [f32]) {
+/// Feature-major `t` (`n x bp`) into batch-major `rows` (`batch x n`): the plain loop that
+/// [`Avx512::to_batch_major`] is tested against.
+#[cfg(test)]
+fn to_batch_major(t: &[f32], batch: usize, n: usize, bp: usize, rows: &mut [f32]) {
     for b0 in (0..batch).step_by(LANES) {
         let b1 = (b0 + LANES).min(batch);
         for k0 in (0..n).step_by(LANES) {
@@ -207,9 +221,9 @@ pub(crate) fn to_batch_major(t: &[f32], batch: usize, n: usize, bp: usize, rows:
 mod x86 {
     use std::arch::x86_64::{
         __m512, _CMP_GT_OQ, _mm512_add_ps, _mm512_cmp_ps_mask, _mm512_fmadd_ps, _mm512_loadu_ps,
-        _mm512_mask_i32gather_ps, _mm512_mask_storeu_ps, _mm512_maskz_loadu_ps, _mm512_maskz_mov_ps,
-        _mm512_max_ps, _mm512_mullo_epi32, _mm512_reduce_add_ps, _mm512_set1_epi32, _mm512_set1_ps,
-        _mm512_setr_epi32, _mm512_setzero_ps, _mm512_storeu_ps,
+        _mm512_mask_storeu_ps, _mm512_maskz_loadu_ps, _mm512_maskz_mov_ps, _mm512_max_ps,
+        _mm512_reduce_add_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_shuffle_f32x4, _mm512_shuffle_ps,
+        _mm512_storeu_ps, _mm512_unpackhi_ps, _mm512_unpacklo_ps,
     };
 
     use super::LANES;
@@ -284,36 +298,95 @@ mod x86 {
         };
     }
 
+    /// The 16 x 16 transpose of `r` (row `i` lane `j` becomes row `j` lane `i`) in 64 shuffles: pairs
+    /// of rows interleaved, then fours, within each 128-bit lane, then the 128-bit lanes regrouped.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn transpose16(r: &[__m512; LANES]) -> [__m512; LANES] {
+        let mut t = [_mm512_setzero_ps(); LANES];
+        for i in (0..LANES).step_by(2) {
+            t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
+            t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
+        }
+        // u[4g + q], lane L: column 4L + q of rows 4g..4g + 4.
+        let mut u = [_mm512_setzero_ps(); LANES];
+        for g in (0..LANES).step_by(4) {
+            u[g] = _mm512_shuffle_ps::<0x44>(t[g], t[g + 2]);
+            u[g + 1] = _mm512_shuffle_ps::<0xEE>(t[g], t[g + 2]);
+            u[g + 2] = _mm512_shuffle_ps::<0x44>(t[g + 1], t[g + 3]);
+            u[g + 3] = _mm512_shuffle_ps::<0xEE>(t[g + 1], t[g + 3]);
+        }
+        let mut c = [_mm512_setzero_ps(); LANES];
+        for q in 0..4 {
+            let (a, b, cc, d) = (u[q], u[4 + q], u[8 + q], u[12 + q]);
+            let v0 = _mm512_shuffle_f32x4::<0x88>(a, b);
+            let v1 = _mm512_shuffle_f32x4::<0xDD>(a, b);
+            let w0 = _mm512_shuffle_f32x4::<0x88>(cc, d);
+            let w1 = _mm512_shuffle_f32x4::<0xDD>(cc, d);
+            c[q] = _mm512_shuffle_f32x4::<0x88>(v0, w0);
+            c[8 + q] = _mm512_shuffle_f32x4::<0xDD>(v0, w0);
+            c[4 + q] = _mm512_shuffle_f32x4::<0x88>(v1, w1);
+            c[12 + q] = _mm512_shuffle_f32x4::<0xDD>(v1, w1);
+        }
+        c
+    }
+
+    /// Feature-major `t` (`n x bp`) into batch-major `rows` (`batch x n`), one 16 x 16 block at a time
+    /// through registers ([`transpose16`]; gathers, one column per instruction, took 3.6 cycles per
+    /// value here): the block's rows past `n` read as zero, and only its rows below `batch` and lanes
+    /// below `n` are stored.
     #[target_feature(enable = "avx512f")]
     pub(super) fn to_batch_major(t: &[f32], batch: usize, n: usize, bp: usize, rows: &mut [f32]) {
-        // The offsets of 16 consecutive rows of `t` (one column's 16 values), as 32-bit indices.
-        let Ok(stride) = i32::try_from(bp) else {
-            return super::to_batch_major(t, batch, n, bp, rows);
-        };
-        if i32::try_from(n * bp).is_err() {
-            return super::to_batch_major(t, batch, n, bp, rows);
+        let batch = batch.min(bp);
+        for k0 in (0..n).step_by(LANES) {
+            let lanes = (n - k0).min(LANES);
+            for b0 in (0..batch).step_by(LANES) {
+                let mut block = [_mm512_setzero_ps(); LANES];
+                if lanes == LANES && batch - b0 >= LANES {
+                    // A whole block: its 16 rows and 16 columns bounds-checked once each.
+                    let src = &t[k0 * bp + b0..(k0 + LANES - 1) * bp + b0 + LANES];
+                    for (i, v) in block.iter_mut().enumerate() {
+                        // SAFETY: reads `src[i * bp..i * bp + 16]`, inside `src` (`i <= 15`).
+                        *v = unsafe { _mm512_loadu_ps(src.as_ptr().add(i * bp)) };
+                    }
+                    let dst = &mut rows[b0 * n + k0..(b0 + LANES - 1) * n + k0 + LANES];
+                    for (j, &v) in transpose16(&block).iter().enumerate() {
+                        // SAFETY: writes `dst[j * n..j * n + 16]`, inside `dst` (`j <= 15`), borrowed
+                        // uniquely.
+                        unsafe { _mm512_storeu_ps(dst.as_mut_ptr().add(j * n), v) };
+                    }
+                    continue;
+                }
+                for (i, v) in block.iter_mut().enumerate().take(lanes) {
+                    *v = load(&t[(k0 + i) * bp + b0..]);
+                }
+                let columns = transpose16(&block);
+                for (j, &v) in columns.iter().enumerate().take(batch - b0) {
+                    store_first(&mut rows[(b0 + j) * n + k0..], lanes, v);
+                }
+            }
         }
-        let index = _mm512_mullo_epi32(
-            _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
-            _mm512_set1_epi32(stride),
-        );
-        // Bounds checked once: every gathered element is `(k0 + i) * bp + b < n * bp`.
-        let t = &t[..n * bp];
-        let rows = &mut rows[..batch * n];
-        for b in 0..batch.min(bp) {
-            for k0 in (0..n).step_by(LANES) {
-                let lanes = (n - k0).min(LANES);
-                // SAFETY: lane `i < lanes` reads `t[(k0 + i) * bp + b]`, inside `t` (`k0 + i < n`,
-                // `b < bp`); masked-off lanes are not read; the base offset `k0 * bp + b` is inside.
-                let column = unsafe {
-                    _mm512_mask_i32gather_ps::<4>(
-                        _mm512_setzero_ps(),
-                        mask(lanes),
-                        index,
-                        t.as_ptr().add(k0 * bp + b),
-                    )
-                };
-                store_first(&mut rows[b * n + k0..], lanes, column);
+    }
+
+    /// Batch-major `rows` (`batch x n`) into feature-major `t` (`n x bp`), a 16 x 16 block at a time
+    /// through registers ([`transpose16`]): the block's rows past `batch` read as zero, so the padding
+    /// columns come out zero.
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn to_feature_major(rows: &[f32], batch: usize, n: usize, bp: usize, t: &mut [f32]) {
+        let batch = batch.min(bp);
+        for k0 in (0..n).step_by(LANES) {
+            let lanes = (n - k0).min(LANES);
+            for b0 in (0..bp).step_by(LANES) {
+                let mut block = [_mm512_setzero_ps(); LANES];
+                for (j, v) in block.iter_mut().enumerate().take(batch.saturating_sub(b0)) {
+                    let row = &rows[(b0 + j) * n + k0..(b0 + j) * n + k0 + lanes];
+                    // SAFETY: lanes `0..lanes` read `row`, whose bounds were just checked; the others
+                    // are masked off.
+                    *v = unsafe { _mm512_maskz_loadu_ps(mask(lanes), row.as_ptr()) };
+                }
+                for (i, &v) in transpose16(&block).iter().enumerate().take(lanes) {
+                    store(&mut t[(k0 + i) * bp + b0..], v);
+                }
             }
         }
     }
@@ -369,16 +442,22 @@ mod x86 {
             let b = _mm512_set1_ps(bias[o + r]);
             acc[r] = [b; N];
         }
-        for k in 0..n_in {
-            let xr = &x_t[k * bp + c..k * bp + c + N * LANES];
-            let mut xv = [_mm512_setzero_ps(); N];
-            for v in 0..N {
-                xv[v] = load(&xr[v * LANES..]);
-            }
-            for r in 0..R {
-                let s = _mm512_set1_ps(rows[r][k]);
+        if n_in > 0 {
+            // Bounds checked once for the whole tile; the loop reads inside this slice and `rows` only.
+            let x_tile = &x_t[c..(n_in - 1) * bp + c + N * LANES];
+            for k in 0..n_in {
+                let mut xv = [_mm512_setzero_ps(); N];
                 for v in 0..N {
-                    acc[r][v] = _mm512_fmadd_ps(s, xv[v], acc[r][v]);
+                    // SAFETY: reads `x_tile[k * bp + v * 16..][..16]`, below `(n_in - 1) * bp + N * 16
+                    // = x_tile.len()` (`k < n_in`, `v < N`).
+                    xv[v] = unsafe { _mm512_loadu_ps(x_tile.as_ptr().add(k * bp + v * LANES)) };
+                }
+                for r in 0..R {
+                    // SAFETY: `rows[r]` holds `n_in` weights and `k < n_in`.
+                    let s = _mm512_set1_ps(unsafe { *rows[r].as_ptr().add(k) });
+                    for v in 0..N {
+                        acc[r][v] = _mm512_fmadd_ps(s, xv[v], acc[r][v]);
+                    }
                 }
             }
         }
@@ -440,17 +519,23 @@ mod x86 {
         c: usize,
     ) {
         let mut acc = [[_mm512_setzero_ps(); N]; R];
-        for o in 0..n_out {
-            let dzr = &dz_t[o * bp + c..o * bp + c + N * LANES];
-            let wr = &w[o * n_in + k..o * n_in + k + R];
-            let mut dv = [_mm512_setzero_ps(); N];
-            for v in 0..N {
-                dv[v] = load(&dzr[v * LANES..]);
-            }
-            for r in 0..R {
-                let s = _mm512_set1_ps(wr[r]);
+        if n_out > 0 {
+            // Bounds checked once for the whole tile; the loop reads inside these two slices only.
+            let dz_tile = &dz_t[c..(n_out - 1) * bp + c + N * LANES];
+            let w_tile = &w[k..(n_out - 1) * n_in + k + R];
+            for o in 0..n_out {
+                let mut dv = [_mm512_setzero_ps(); N];
                 for v in 0..N {
-                    acc[r][v] = _mm512_fmadd_ps(s, dv[v], acc[r][v]);
+                    // SAFETY: reads `dz_tile[o * bp + v * 16..][..16]`, below `(n_out - 1) * bp + N * 16
+                    // = dz_tile.len()` (`o < n_out`, `v < N`).
+                    dv[v] = unsafe { _mm512_loadu_ps(dz_tile.as_ptr().add(o * bp + v * LANES)) };
+                }
+                for r in 0..R {
+                    // SAFETY: `o * n_in + r < (n_out - 1) * n_in + R = w_tile.len()`.
+                    let s = _mm512_set1_ps(unsafe { *w_tile.as_ptr().add(o * n_in + r) });
+                    for v in 0..N {
+                        acc[r][v] = _mm512_fmadd_ps(s, dv[v], acc[r][v]);
+                    }
                 }
             }
         }
@@ -601,7 +686,7 @@ impl FusedActs {
         let bp = self.bp;
         let sizes = arch.sizes();
         let last = arch.num_layers() - 1;
-        to_feature_major(&layers[0], batch, sizes[0], bp, &mut self.t[0]);
+        (self.cpu).to_feature_major(&layers[0], batch, sizes[0], bp, &mut self.t[0]);
         for l in 0..arch.num_layers() {
             let (n_in, n_out) = arch.layer_dims(l);
             let (before, after) = self.t.split_at_mut(l + 1);
@@ -617,7 +702,7 @@ impl FusedActs {
             );
         }
         let n_last = arch.output_len();
-        to_batch_major(&self.t[last + 1], batch, n_last, bp, &mut layers[last + 1]);
+        (self.cpu).to_batch_major(&self.t[last + 1], batch, n_last, bp, &mut layers[last + 1]);
     }
 
     /// Back-propagates `grad_output` (`batch x n_actions`) through the last [`FusedActs::forward`],
@@ -633,7 +718,7 @@ impl FusedActs {
     ) {
         let bp = self.bp;
         let n_last = arch.output_len();
-        to_feature_major(grad_output, batch, n_last, bp, &mut self.grad_a);
+        (self.cpu).to_feature_major(grad_output, batch, n_last, bp, &mut self.grad_a);
         for l in (0..arch.num_layers()).rev() {
             let (n_in, n_out) = arch.layer_dims(l);
             if l > 0 {
@@ -747,6 +832,41 @@ mod tests {
             assert!(g_fused.iter().all(|g| g.is_finite()), "{shape:?}");
             assert!(worst(&g_fused, &g_generic) <= 1e-5, "{shape:?}: gradients");
             assert!(g_generic.iter().any(|&g| g.abs() > 1e-3), "{shape:?}");
+        }
+    }
+
+    #[test]
+    fn the_register_transposes_move_every_value_as_the_plain_loops_do() {
+        let Some(cpu) = Avx512::detect() else {
+            return;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        // Whole blocks, partial widths and batches on either side of 16, and one value.
+        for (batch, n) in [(64, 128), (1, 1), (15, 14), (16, 16), (17, 33), (40, 5), (64, 7)] {
+            let bp = padded(batch);
+            let t: Vec<f32> = (0..n * bp).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut plain = vec![f32::NAN; batch * n];
+            let mut fused = vec![f32::NAN; batch * n + 3];
+            to_batch_major(&t, batch, n, bp, &mut plain);
+            cpu.to_batch_major(&t, batch, n, bp, &mut fused);
+            assert_eq!(&fused[..batch * n], &plain[..], "batch {batch}, width {n}");
+            // Nothing past the output is written.
+            assert!(fused[batch * n..].iter().all(|x| x.is_nan()));
+            // And back, the padding columns zeroed.
+            let mut plain_t = vec![f32::NAN; n * bp];
+            let mut fused_t = vec![f32::NAN; n * bp + 3];
+            to_feature_major(&plain, batch, n, bp, &mut plain_t);
+            cpu.to_feature_major(&plain, batch, n, bp, &mut fused_t);
+            assert_eq!(&fused_t[..n * bp], &plain_t[..], "back: batch {batch}, width {n}");
+            assert!(fused_t[n * bp..].iter().all(|x| x.is_nan()));
+            for k in 0..n {
+                assert!(plain_t[k * bp + batch..(k + 1) * bp].iter().all(|&x| x == 0.0));
+            }
+            for b in 0..batch {
+                for k in 0..n {
+                    assert_eq!(plain[b * n + k], t[k * bp + b]);
+                }
+            }
         }
     }
 
