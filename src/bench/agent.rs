@@ -150,9 +150,9 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     // The core's measured FMA throughput, in rounds with the updates: each round times 500 fused updates
     // and then the probe for about as long (a tenth of a second each), both on-CPU (on a shared core, wall
     // time counts other processes' turns), and the fraction is the median of the rounds' own fractions.
-    // This machine's core gave the probe anything from 85 to 128 GFLOP/s within minutes (a host's other
-    // guest on the same physical core); a drift slower than a round cancels in its fraction, where a
-    // median of updates over a median of probes, taken apart, would not.
+    // This machine's core gave the probe anything from 85 to 128 GFLOP/s within minutes (presumably as a
+    // host's other guests share the physical core); a drift slower than a round cancels in its fraction,
+    // where a median of updates over a median of probes, taken apart, would not.
     let flops = fused.update_flops(BATCH);
     let (mut peak_runs, mut fused_cpu_runs, mut fractions) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..4 * runs.max(1) {
