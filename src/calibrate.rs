@@ -11,6 +11,7 @@ use robobo_sim::{COVERAGE_CELL, Coverage, Env, ObservationPart, Task, robobo};
 
 use crate::error::{Error, Result};
 use crate::render::Unshaped;
+use crate::report;
 
 /// One policy's figures over the seeds.
 #[derive(Debug, Clone, PartialEq)]
@@ -310,24 +311,14 @@ impl Calibration {
     }
 }
 
-/// Mean, median, min and max (NaN for none).
+/// Mean, median (the report's statistics), min and max (NaN for none).
 fn describe(values: &[f64]) -> (f64, f64, f64, f64) {
-    if values.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
-    }
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    let median = if n % 2 == 1 {
-        sorted[n / 2]
-    } else {
-        (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0
-    };
+    let nan = f64::NAN;
     (
-        sorted.iter().sum::<f64>() / n as f64,
-        median,
-        sorted[0],
-        sorted[n - 1],
+        report::mean(values).unwrap_or(nan),
+        report::median(values).unwrap_or(nan),
+        values.iter().copied().reduce(f64::min).unwrap_or(nan),
+        values.iter().copied().reduce(f64::max).unwrap_or(nan),
     )
 }
 

@@ -128,8 +128,9 @@ def main():
     print(f"python_single_vs_native {paired(py, nat):.3f} ratio")
 
     vectors = {n: Vector(task, reward, n, args.threads) for n in (1, 8, 64)}
-    one_thread = Vector(task, reward, 64, 1)
     threads = vectors[64].threads
+    # With a pool of one thread the 64-env vector is already the one-thread one.
+    one_thread = vectors[64] if threads == 1 else Vector(task, reward, 64, 1)
     with concurrent.futures.ThreadPoolExecutor(max_workers=threads) as pool:
         # With one thread the vector env's pool is its single thread: nothing runs "at once".
         busy = (lambda: native_at_once(task, reward, steps, pool, threads)) if threads > 1 else (lambda: 1.0)  # noqa: E731
