@@ -116,8 +116,8 @@ impl<'a> Claims<'a> {
         let n = self.claims.len();
         let start = thread * n / self.threads;
         for i in (start..n).chain(0..start) {
-            // An env another thread holds is being claimed already; a poisoned lock cannot happen (a step
-            // returns its failure instead of panicking) and is skipped like a claimed one.
+            // A lock another thread holds is that thread claiming the env. The lock is held only to take the
+            // claim, never during a step, so it cannot be poisoned; a failed `try_lock` skips the env.
             let claimed = self.claims[i].try_lock().ok().and_then(|mut c| c.take());
             if let Some(claim) = claimed {
                 *claim.result = Some(step_slot(claim.slot, claim.action, claim.out));
