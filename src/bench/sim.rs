@@ -1,5 +1,6 @@
 //! `robobo-lab bench sim`: per task, agent steps per second on one core and the real-time factor
-//! (simulated seconds per wall second), camera and IR on, random actions, medians of several runs.
+//! (simulated seconds per wall second), camera and IR on, random actions, and the camera's render alone
+//! per frame; medians of several runs.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -53,8 +54,48 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         ));
         figures.push(Figure::new(format!("{name} step"), per_step * 1e6, "us/step"));
         figures.push(Figure::new(format!("{name} reset"), resets * 1e6, "us/reset"));
+        let mut run_index = 0;
+        let per_frame = median_of(runs, || {
+            run_index += 1;
+            camera_seconds(&mut env, run_index)
+        });
+        figures.push(Figure::new(
+            format!("{name} camera_render"),
+            per_frame * 1e6,
+            "us/frame",
+        ));
     }
     Ok(figures)
+}
+
+/// Camera frames timed per run: each from a new pose, so the figure covers what the robot sees.
+const FRAMES: u64 = 2_000;
+
+/// Seconds per camera frame (the render alone, which every step also does), over [`FRAMES`] poses of a
+/// random drive; a failed step only ends the drive early.
+fn camera_seconds(env: &mut Env, seed: u64) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(1 << 32));
+    env.reset(seed);
+    let mut total = 0.0;
+    let mut frames = 0;
+    for _ in 0..FRAMES {
+        let action = rng.random_range(0..env.num_actions());
+        match env.step(action) {
+            Ok(step) if step.done() => {
+                env.reset(seed.wrapping_add(frames + 1));
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+        // Four renders of the same pose per timer read keep the clock's own cost out of the figure.
+        total += seconds(|| {
+            for _ in 0..4 {
+                env.render_camera_now();
+            }
+        });
+        frames += 4;
+    }
+    total / frames.max(1) as f64
 }
 
 /// `steps` random actions, resetting finished episodes; returns the episodes finished.
