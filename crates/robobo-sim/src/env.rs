@@ -1,5 +1,7 @@
 //! The Gymnasium-style environment: `reset(seed)`, `step(action)`, observation, signals, metrics.
 
+use std::borrow::Cow;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -104,6 +106,10 @@ pub struct Env {
     physics_steps: u64,
     /// Whether sensing leaves the camera to [`Env::render_camera_now`] ([`Env::set_camera_on_demand`]).
     camera_on_demand: bool,
+    /// Whether the camera's features are zero whatever it sees: nothing green or red in the task and no
+    /// pixel observation ([`Task::camera_sees_no_colour`]). Sensing then skips the render, which would
+    /// only give the zero features it keeps; [`Env::camera_image`] renders when asked.
+    camera_colourless: bool,
     metrics: EpisodeMetrics,
     /// The cells visited this episode (see [`EpisodeMetrics::cells_visited`]).
     coverage: Coverage,
@@ -142,6 +148,7 @@ impl Env {
             wheel_angles: (0.0, 0.0),
             physics_steps: 0,
             camera_on_demand: false,
+            camera_colourless: task.camera_sees_no_colour(),
             metrics: zero_metrics(),
             coverage: Coverage::new(task.arena_size),
             diagonal: task.arena_size * std::f64::consts::SQRT_2,
@@ -380,13 +387,7 @@ impl Env {
     /// Renders the camera from the robot's current pose (what every sensing does unless
     /// [`Env::set_camera_on_demand`]).
     pub fn render_camera_now(&mut self) {
-        self.features = self.camera.render(
-            &self.scene,
-            &self.world,
-            self.world.robot_pose(),
-            self.task.camera.mount_height as f32,
-            self.task.wall_height as f32,
-        );
+        self.features = render_camera(&mut self.camera, &self.scene, &self.world, &self.task);
     }
 
     /// Holds `drive` for `substeps` physics steps lasting `duration` (s) in all, then senses and updates
@@ -535,9 +536,17 @@ impl Env {
         &self.task
     }
 
-    /// The camera's current frame.
-    pub fn camera_image(&self) -> &CameraImage {
-        &self.camera
+    /// The camera's current frame: the last render (with [`Env::set_camera_on_demand`], the last
+    /// [`Env::render_camera_now`]), or, in a task whose camera can see no colour (whose sensing skips the
+    /// render, [`Task::camera_sees_no_colour`]), a frame rendered now from the robot's pose.
+    pub fn camera_image(&self) -> Cow<'_, CameraImage> {
+        if self.camera_colourless && !self.camera_on_demand {
+            let mut frame = self.camera.clone();
+            render_camera(&mut frame, &self.scene, &self.world, &self.task);
+            Cow::Owned(frame)
+        } else {
+            Cow::Borrowed(&self.camera)
+        }
     }
 
     /// The camera's current colour features.
@@ -579,7 +588,7 @@ impl Env {
                 *value = (*value * (1.0 + std * gauss).max(0.0)).min(saturation);
             }
         }
-        if !self.camera_on_demand {
+        if !self.camera_on_demand && !self.camera_colourless {
             self.render_camera_now();
         }
 
@@ -721,6 +730,18 @@ impl Env {
 /// Grayscale of one pixel in 0..1 (ITU-R BT.601 luma).
 fn luma(red: u8, green: u8, blue: u8) -> f32 {
     (0.299 * f32::from(red) + 0.587 * f32::from(green) + 0.114 * f32::from(blue)) / 255.0
+}
+
+/// Renders `frame` from the robot's pose in `world` with `task`'s camera mount and returns its colour
+/// features.
+fn render_camera(frame: &mut CameraImage, scene: &[SceneItem], world: &World, task: &Task) -> CameraFeatures {
+    frame.render(
+        scene,
+        world,
+        world.robot_pose(),
+        task.camera.mount_height as f32,
+        task.wall_height as f32,
+    )
 }
 
 fn zero_metrics() -> EpisodeMetrics {

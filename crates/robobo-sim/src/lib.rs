@@ -26,6 +26,9 @@
 //! - **Camera.** A pinhole camera ray-cast per column against walls, obstacles and blocks with their
 //!   heights and per row against the floor and its target area ([`CameraImage`]); features are the
 //!   green and red fraction per vertical third and red/green in the bottom third ([`CameraFeatures`]).
+//!   A task with nothing green or red and no pixel observation ([`Task::camera_sees_no_colour`]: avoid,
+//!   explore) skips the render at every step, whose features could only be zero;
+//!   [`Env::camera_image`] still renders its frame for pictures.
 //! - **Collisions.** The robot touches a wall or obstacle when its body or pusher is within 2 mm of it;
 //!   a collision never ends an episode (it is counted: `collided`, `collisions`), except in the touch
 //!   tasks.

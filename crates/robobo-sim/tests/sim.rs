@@ -1256,6 +1256,51 @@ fn panning_the_camera_half_round_loses_the_food_ahead() {
     assert!(sig(&env, "green_center") > 0.5);
 }
 
+/// A task whose camera can see nothing green or red (no food, target or block, no pixel observation)
+/// skips the render at every step: its features and camera signals are the zeros a render would give,
+/// and `camera_image` still shows what the camera sees, the frame an explicit render gives.
+#[test]
+fn a_camera_that_can_see_no_colour_is_rendered_only_for_pictures() {
+    for (name, colourless) in [
+        ("avoid", true),
+        ("explore", true),
+        ("collect", false),
+        ("push_home", false),
+        ("touch_front", false),
+        ("touch_any_pixels", false),
+    ] {
+        assert_eq!(load(name).camera_sees_no_colour(), colourless, "{name}");
+    }
+    let task = load("avoid");
+    let mut skipping = Env::new(&task).unwrap();
+    let mut explicit = Env::new(&task).unwrap();
+    explicit.set_camera_on_demand(true);
+    let mut obstacle_pixels = 0;
+    for step in 0..200 {
+        let action = step % skipping.num_actions();
+        skipping.step(action).unwrap();
+        explicit.step(action).unwrap();
+        explicit.render_camera_now();
+        assert_eq!(
+            skipping.camera_features(),
+            explicit.camera_features(),
+            "step {step}"
+        );
+        assert_eq!(skipping.signals(), explicit.signals(), "step {step}");
+        let (a, b) = (skipping.camera_image(), explicit.camera_image());
+        for c in 0..a.width() {
+            for r in 0..a.height() {
+                assert_eq!(a.rgb(c, r), b.rgb(c, r), "step {step} pixel ({c}, {r})");
+                obstacle_pixels += usize::from(a.material(c, r) == robobo_sim::Material::Obstacle);
+            }
+        }
+    }
+    assert!(
+        obstacle_pixels > 1000,
+        "the frames showed {obstacle_pixels} obstacle pixels"
+    );
+}
+
 #[test]
 fn an_on_demand_camera_renders_only_when_asked_and_then_as_always() {
     let mut always = Env::new(&food_at(0.5, 0.0)).unwrap();

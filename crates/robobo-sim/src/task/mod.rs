@@ -386,6 +386,15 @@ impl Task {
         })
     }
 
+    /// Whether the camera's colour features are zero whatever it sees, so that rendering it can change
+    /// nothing: no food and no target area (green), no block (red), and no pixel observation.
+    pub fn camera_sees_no_colour(&self) -> bool {
+        self.food.as_ref().is_none_or(|f| f.count == 0)
+            && self.target.is_none()
+            && self.block.is_none()
+            && self.pixel_shape().is_none()
+    }
+
     /// The action names, in index order.
     pub fn action_names(&self) -> Vec<&str> {
         self.actions.iter().map(|a| a.name.as_str()).collect()
