@@ -272,9 +272,166 @@ pub struct CameraImage {
     row_tan: Vec<f32>,
     /// Per row: distance to the floor per metre of lens height (infinite at or above the horizon).
     row_floor: Vec<f32>,
+    /// Whether `row_tan` and `row_floor` never grow from one row to the next (every camera a task file
+    /// allows but the most extreme tilts): then each test a pixel's ray makes changes its answer at
+    /// most once down a column, and a column is filled from those rows ([`fill_column`]).
+    rows_monotone: bool,
     /// Per column: the ray's direction in the robot's frame.
     column_dir: Vec<Vec2>,
-    hits: Vec<(f32, f32, f32, Material)>,
+    hits: Vec<Hit>,
+    /// Per scene box this frame: its centre relative to the lens, and the distance from the centre
+    /// beyond which a ray misses it.
+    reach: Vec<(Vec2, f32)>,
+}
+
+/// How much farther than a box's half diagonal a ray must pass its centre to be taken as missing it
+/// without the slab test (m): far more than the test's rounding, so the test would miss it too.
+const MISS_MARGIN: f32 = 1e-3;
+
+/// A box a column's ray passes through: where it enters and leaves (m, horizontally), its top (m)
+/// and what it is made of.
+type Hit = (f32, f32, f32, Material);
+
+/// What a column's ray meets besides the boxes: the arena wall, and the stretch over the target area.
+#[derive(Debug, Clone, Copy)]
+struct Beyond {
+    /// Horizontal distance to the arena wall (m).
+    t_wall: f32,
+    /// The ray's interval over the target area (empty when it misses it).
+    target: (f32, f32),
+    /// Lens height and wall height (m).
+    lens: f32,
+    wall_height: f32,
+}
+
+impl Beyond {
+    /// What a pixel whose ray passes every box sees: the floor (or the target area on it) where the ray
+    /// meets the floor inside the arena, else the wall below its top, else the sky; and how far.
+    fn seen(&self, tan: f32, t_floor: f32) -> (Material, f32) {
+        if t_floor < self.t_wall {
+            let m = if t_floor >= self.target.0 && t_floor <= self.target.1 {
+                Material::Target
+            } else {
+                Material::Floor
+            };
+            (m, t_floor)
+        } else if self.lens + self.t_wall * tan <= self.wall_height {
+            (Material::Wall, self.t_wall)
+        } else {
+            (Material::Sky, f32::INFINITY)
+        }
+    }
+}
+
+/// The three tests the ray of a pixel at elevation tangent `tan` (meeting the floor at `t_floor`) makes
+/// of a box it passes through, in the order they are made: the floor comes first (the ray meets it
+/// before the box: nothing further matters), the box's near face is below the ray, the box's top is
+/// below a descending ray. Each turns true at most once going down a column whose rows are monotone.
+fn floor_first(t_floor: f32, &(t0, ..): &Hit) -> bool {
+    t_floor < t0
+}
+
+fn face_below(lens: f32, tan: f32, &(t0, _, height, _): &Hit) -> bool {
+    lens + t0 * tan <= height
+}
+
+fn top_below(lens: f32, tan: f32, &(_, t1, height, _): &Hit) -> bool {
+    tan < 0.0 && lens + t1 * tan <= height
+}
+
+/// Fills one column pixel by pixel: each row's ray tries the boxes nearest first.
+fn fill_column_per_pixel(
+    (row_tan, row_floor): (&[f32], &[f32]),
+    hits: &[Hit],
+    beyond: &Beyond,
+    materials: &mut [u8],
+    depth: &mut [f32],
+) {
+    let lens = beyond.lens;
+    let rows = row_tan.iter().zip(row_floor);
+    for ((&tan, &floor), (material, d)) in rows.zip(materials.iter_mut().zip(depth.iter_mut())) {
+        let t_floor = lens * floor;
+        let mut seen = None;
+        for hit in hits {
+            if floor_first(t_floor, hit) {
+                break;
+            }
+            if face_below(lens, tan, hit) {
+                seen = Some((hit.3, hit.0));
+                break;
+            }
+            if top_below(lens, tan, hit) {
+                seen = Some((hit.3, (lens - hit.2) / -tan));
+                break;
+            }
+        }
+        let (m, distance) = seen.unwrap_or_else(|| beyond.seen(tan, t_floor));
+        *material = m as u8;
+        *d = distance;
+    }
+}
+
+/// Fills one column of monotone rows with the same result as [`fill_column_per_pixel`], without a
+/// branch per pixel: down such a column each test a ray makes (the floor before the wall, the wall
+/// below its top, the floor point within the target area, and each box's three tests) turns true at
+/// one row and stays true (or turns false and stays false), so the row where it turns is the count of
+/// rows where it does not hold, and the column is filled a stretch of rows at a time. First every row
+/// as if it passed all boxes, then each box, nearest first, over the rows no nearer box decided: a box
+/// decides exactly the rows from the first of its three turning rows to where a nearer box took over.
+fn fill_column(
+    (row_tan, row_floor): (&[f32], &[f32]),
+    hits: &[Hit],
+    beyond: &Beyond,
+    materials: &mut [u8],
+    depth: &mut [f32],
+) {
+    let lens = beyond.lens;
+    let (t_wall, (target_in, target_out)) = (beyond.t_wall, beyond.target);
+    // The rows where `holds` is false (the first row where it holds, for a test that turns true).
+    let rows_not = |values: &[f32], holds: &dyn Fn(f32) -> bool| {
+        values.iter().fold(0u32, |n, &v| n + u32::from(!holds(v))) as usize
+    };
+    let floor_row = rows_not(row_floor, &|f| lens * f < t_wall);
+    let wall_row = rows_not(row_tan, &|tan| lens + t_wall * tan <= beyond.wall_height);
+    let sky_end = wall_row.min(floor_row);
+    materials[..sky_end].fill(Material::Sky as u8);
+    depth[..sky_end].fill(f32::INFINITY);
+    materials[sky_end..floor_row].fill(Material::Wall as u8);
+    depth[sky_end..floor_row].fill(t_wall);
+    materials[floor_row..].fill(Material::Floor as u8);
+    for (d, &f) in depth[floor_row..].iter_mut().zip(&row_floor[floor_row..]) {
+        *d = lens * f;
+    }
+    // The floor point comes nearer down the column: beyond the target's far edge, then inside, then
+    // short of its near edge.
+    let target_from = rows_not(row_floor, &|f| lens * f <= target_out).max(floor_row);
+    let target_to = (row_floor.len() - rows_not(row_floor, &|f| lens * f >= target_in)).max(target_from);
+    materials[target_from..target_to].fill(Material::Target as u8);
+
+    let mut decided_from = row_tan.len();
+    for hit in hits {
+        let floor_row = rows_not(row_floor, &|f| floor_first(lens * f, hit));
+        let face_row = rows_not(row_tan, &|tan| face_below(lens, tan, hit));
+        let top_row = rows_not(row_tan, &|tan| top_below(lens, tan, hit));
+        let first = floor_row.min(face_row).min(top_row);
+        if first < decided_from {
+            let (t0, _, height, m) = *hit;
+            let top_end = face_row.min(floor_row).min(decided_from);
+            materials[first..top_end].fill(m as u8);
+            for (d, &tan) in depth[first..top_end].iter_mut().zip(&row_tan[first..top_end]) {
+                *d = (lens - height) / -tan;
+            }
+            let face = face_row.max(first)..floor_row.min(decided_from);
+            if !face.is_empty() {
+                materials[face.clone()].fill(m as u8);
+                depth[face].fill(t0);
+            }
+            decided_from = first;
+        }
+        if decided_from == 0 {
+            break;
+        }
+    }
 }
 
 /// The camera's colour features, counted from the material each pixel sees: an exact colour mask
@@ -311,10 +468,12 @@ impl CameraImage {
                 Vec2::from_angle((pan + (ndc * half_h).atan()) as f32)
             })
             .collect();
-        let row_floor = row_tan
+        let row_floor: Vec<f32> = row_tan
             .iter()
             .map(|&t: &f32| if t < 0.0 { 1.0 / -t } else { f32::INFINITY })
             .collect();
+        let never_grows = |v: &[f32]| v.windows(2).all(|p| p[1] <= p[0]);
+        let rows_monotone = never_grows(&row_tan) && never_grows(&row_floor);
         Self {
             width: w,
             height: h,
@@ -322,8 +481,10 @@ impl CameraImage {
             depth: vec![0.0; w * h],
             row_tan,
             row_floor,
+            rows_monotone,
             column_dir,
             hits: Vec::new(),
+            reach: Vec::new(),
         }
     }
 
@@ -356,8 +517,7 @@ impl CameraImage {
         m.rgb().map(|c| (f32::from(c) * (0.35 + 0.65 * shade)) as u8)
     }
 
-    /// Renders the frame from `pose` with the lens at `mount_height` and returns its colour features
-    /// (counted while rendering; [`CameraImage::features`] recounts them from the pixels).
+    /// Renders the frame from `pose` with the lens at `mount_height` and returns its colour features.
     pub(crate) fn render(
         &mut self,
         scene: &[SceneItem],
@@ -369,15 +529,18 @@ impl CameraImage {
         let (p, heading) = pose;
         let (sin_h, cos_h) = heading.sin_cos();
         let lens = p.add(Vec2::new(cos_h, sin_h).scale(robot::CAMERA_X as f32));
-        let target = world.target;
-        let (w, h) = (self.width, self.height);
-        let bottom_start = (2 * h).div_ceil(3);
-        let mut green = [0u32; 3];
-        let mut red = [0u32; 3];
-        let mut third_columns = [0u32; 3];
-        let mut green_bottom = 0u32;
-        let mut red_bottom = false;
-        for c in 0..w {
+        let h = self.height;
+        // Each box's centre seen from the lens, and how far from it a ray must pass to miss it: its
+        // half diagonal, plus a millimetre for the slab test's rounding (a few micrometres at most).
+        self.reach.clear();
+        self.reach.extend(
+            scene
+                .iter()
+                .map(|item| (item.obb.centre.sub(lens), item.obb.half.length() + MISS_MARGIN)),
+        );
+        // A lens height the monotone fill cannot assume (never for a valid task) takes the per-pixel path.
+        let monotone = self.rows_monotone && mount_height > 0.0 && mount_height.is_finite();
+        for c in 0..self.width {
             let local = self.column_dir[c];
             let dir = Vec2::new(
                 cos_h * local.x - sin_h * local.y,
@@ -385,11 +548,18 @@ impl CameraImage {
             );
             let t_wall = arena_exit(lens, dir, world.half_arena);
             // The stretch of this column's ray over the target area: floor hits in it are green.
-            let (target_in, target_out) = target
+            let target = world
+                .target
                 .and_then(|t| t.ray_interval(lens, dir))
                 .unwrap_or((f32::INFINITY, f32::NEG_INFINITY));
             self.hits.clear();
-            for item in scene {
+            for (item, &(to_centre, reach)) in scene.iter().zip(&self.reach) {
+                // A box whose circumscribed circle the ray passes by (or lies behind) cannot be hit:
+                // the exact slab test is left for the boxes near the ray.
+                let across = dir.x * to_centre.y - dir.y * to_centre.x;
+                if across.abs() > reach || to_centre.dot(dir) < -reach {
+                    continue;
+                }
                 if let Some((t0, t1)) = item.obb.ray_interval(lens, dir)
                     && t0 < t_wall
                 {
@@ -399,70 +569,22 @@ impl CameraImage {
             if self.hits.len() > 1 {
                 self.hits.sort_by(|a, b| a.0.total_cmp(&b.0));
             }
-            let third = c * 3 / w;
-            third_columns[third] += 1;
-            let column_materials = &mut self.materials[c * h..(c + 1) * h];
-            let column_depth = &mut self.depth[c * h..(c + 1) * h];
-            let rays = self.row_tan.iter().zip(&self.row_floor);
-            for (r, ((&tan, &floor), (material, depth))) in rays
-                .zip(column_materials.iter_mut().zip(column_depth.iter_mut()))
-                .enumerate()
-            {
-                // Where this row's ray meets the floor (infinite for rays at or above the horizon).
-                let t_floor = mount_height * floor;
-                let mut seen = None;
-                for &(t0, t1, height, m) in &self.hits {
-                    if t_floor < t0 {
-                        break;
-                    }
-                    if mount_height + t0 * tan <= height {
-                        seen = Some((m, t0));
-                        break;
-                    }
-                    if tan < 0.0 && mount_height + t1 * tan <= height {
-                        seen = Some((m, (mount_height - height) / -tan));
-                        break;
-                    }
-                }
-                let (m, d) = seen.unwrap_or_else(|| {
-                    if t_floor < t_wall {
-                        let m = if t_floor >= target_in && t_floor <= target_out {
-                            Material::Target
-                        } else {
-                            Material::Floor
-                        };
-                        (m, t_floor)
-                    } else if mount_height + t_wall * tan <= wall_height {
-                        (Material::Wall, t_wall)
-                    } else {
-                        (Material::Sky, f32::INFINITY)
-                    }
-                });
-                *material = m as u8;
-                *depth = d;
-                if m.is_green() {
-                    green[third] += 1;
-                    green_bottom += u32::from(r >= bottom_start);
-                } else if m.is_red() {
-                    red[third] += 1;
-                    red_bottom |= r >= bottom_start;
-                }
-            }
-        }
-        let pct = |count: u32, of: u32| {
-            if of == 0 {
-                0.0
+            let beyond = Beyond {
+                t_wall,
+                target,
+                lens: mount_height,
+                wall_height,
+            };
+            let rows = (self.row_tan.as_slice(), self.row_floor.as_slice());
+            let materials = &mut self.materials[c * h..(c + 1) * h];
+            let depth = &mut self.depth[c * h..(c + 1) * h];
+            if monotone {
+                fill_column(rows, &self.hits, &beyond, materials, depth);
             } else {
-                100.0 * f64::from(count) / f64::from(of)
+                fill_column_per_pixel(rows, &self.hits, &beyond, materials, depth);
             }
-        };
-        let rows = h as u32;
-        CameraFeatures {
-            green: [0, 1, 2].map(|i| pct(green[i], third_columns[i] * rows)),
-            red: [0, 1, 2].map(|i| pct(red[i], third_columns[i] * rows)),
-            green_bottom: pct(green_bottom, (h - bottom_start) as u32 * w as u32),
-            red_bottom,
         }
+        self.features()
     }
 
     /// The colour features of the current frame.
@@ -477,22 +599,25 @@ impl CameraImage {
         let bottom_start = (2 * h).div_ceil(3);
         let mut green_bottom = 0usize;
         let mut red_bottom = false;
+        // Counted a byte at a time into byte-wide counters (which the compiler vectorises), 255 pixels
+        // at most per counter: every frame is counted so.
+        let count = |pixels: &[u8], is: &dyn Fn(u8) -> bool| -> usize {
+            pixels
+                .chunks(255)
+                .map(|chunk| usize::from(chunk.iter().fold(0u8, |n, &m| n + u8::from(is(m)))))
+                .sum()
+        };
+        let is_green = |m: u8| m == Material::Food as u8 || m == Material::Target as u8;
+        let is_red = |m: u8| m == Material::Block as u8;
         for c in 0..w {
             let third = c * 3 / w;
-            for (r, &m) in self.materials[c * h..(c + 1) * h].iter().enumerate() {
-                let m = Material::from_u8(m);
-                if m.is_green() {
-                    green[third] += 1;
-                    if r >= bottom_start {
-                        green_bottom += 1;
-                    }
-                } else if m.is_red() {
-                    red[third] += 1;
-                    if r >= bottom_start {
-                        red_bottom = true;
-                    }
-                }
-            }
+            let (upper, bottom) = self.materials[c * h..(c + 1) * h].split_at(bottom_start);
+            let green_low = count(bottom, &is_green);
+            let red_low = count(bottom, &is_red);
+            green[third] += count(upper, &is_green) + green_low;
+            red[third] += count(upper, &is_red) + red_low;
+            green_bottom += green_low;
+            red_bottom |= red_low > 0;
         }
         let pct = |count: usize, of: usize| {
             if of == 0 {
@@ -507,5 +632,101 @@ impl CameraImage {
             green_bottom: pct(green_bottom, (h - bottom_start) * w),
             red_bottom,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::{Env, Task};
+
+    fn task(name: &str) -> Task {
+        Task::from_path(format!(
+            "{}/../../scenarios/tasks/{name}.ron",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap()
+    }
+
+    /// Renders `camera` from `env`'s robot pose.
+    fn render(camera: &mut CameraImage, env: &Env, mount_height: f64) -> CameraFeatures {
+        let wall_height = env.task().wall_height as f32;
+        camera.render(
+            env.scene(),
+            env.world(),
+            env.world().robot_pose(),
+            mount_height as f32,
+            wall_height,
+        )
+    }
+
+    /// The column fill by turning rows is the per-pixel scan, pixel for pixel and bit for bit (depth
+    /// included), on every task with boxes, food, the block and the target in view, for cameras tilted
+    /// down, level and up and lenses low and high; and the frames seen use every material.
+    #[test]
+    fn the_monotone_fill_gives_every_pixel_what_the_per_pixel_scan_gives() {
+        let mut seen = [0u64; 7];
+        let cameras = [
+            (-20.0, 60.0, 0.12),
+            (0.0, 120.0, 0.05),
+            (30.0, 120.0, 0.3),
+            (-45.0, 90.0, 0.12),
+        ];
+        for name in ["avoid", "explore", "collect", "push_home", "touch_front"] {
+            let task = task(name);
+            let mut env = Env::new(&task).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
+            for step in 0..600u64 {
+                if env.step(rng.random_range(0..env.num_actions())).unwrap().done() {
+                    env.reset(step);
+                }
+                let (tilt_deg, hfov_deg, mount_height) = cameras[step as usize % cameras.len()];
+                let spec = CameraSpec {
+                    tilt_deg,
+                    hfov_deg,
+                    mount_height,
+                    ..task.camera
+                };
+                let mut fast = CameraImage::new(&spec);
+                assert!(fast.rows_monotone, "{name}: camera {spec:?}");
+                let mut slow = fast.clone();
+                slow.rows_monotone = false;
+                let features = render(&mut fast, &env, mount_height);
+                assert_eq!(
+                    features,
+                    render(&mut slow, &env, mount_height),
+                    "{name} step {step}"
+                );
+                assert_eq!(fast.materials, slow.materials, "{name} step {step}");
+                let bits = |image: &CameraImage| image.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&fast), bits(&slow), "{name} step {step}");
+                for &m in &fast.materials {
+                    seen[usize::from(m)] += 1;
+                }
+            }
+        }
+        assert!(seen.iter().all(|&n| n > 100), "pixels per material: {seen:?}");
+    }
+
+    /// A camera tilted so far up that its top rows look back over the vertical has rows that do not
+    /// descend: it is rendered pixel by pixel, and still sees the floor below and the sky above.
+    #[test]
+    fn a_camera_whose_rows_do_not_descend_is_rendered_pixel_by_pixel() {
+        let task = task("avoid");
+        let spec = CameraSpec {
+            width: 8,
+            tilt_deg: 45.0,
+            hfov_deg: 150.0,
+            ..task.camera
+        };
+        let mut camera = CameraImage::new(&spec);
+        assert!(!camera.rows_monotone);
+        let env = Env::new(&task).unwrap();
+        render(&mut camera, &env, spec.mount_height);
+        let bottom = spec.height as usize - 1;
+        assert!((0..8).all(|c| camera.material(c, bottom) == Material::Floor));
     }
 }
