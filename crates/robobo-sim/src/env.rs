@@ -387,7 +387,7 @@ impl Env {
     /// Renders the camera from the robot's current pose (what every sensing does unless
     /// [`Env::set_camera_on_demand`]).
     pub fn render_camera_now(&mut self) {
-        self.features = render_camera(&mut self.camera, &self.scene, &self.world, &self.task);
+        self.features = render_camera_into(&mut self.camera, &self.scene, &self.world, &self.task);
     }
 
     /// Holds `drive` for `substeps` physics steps lasting `duration` (s) in all, then senses and updates
@@ -542,7 +542,7 @@ impl Env {
     pub fn camera_image(&self) -> Cow<'_, CameraImage> {
         if self.camera_colourless && !self.camera_on_demand {
             let mut frame = self.camera.clone();
-            render_camera(&mut frame, &self.scene, &self.world, &self.task);
+            render_camera_into(&mut frame, &self.scene, &self.world, &self.task);
             Cow::Owned(frame)
         } else {
             Cow::Borrowed(&self.camera)
@@ -734,7 +734,12 @@ fn luma(red: u8, green: u8, blue: u8) -> f32 {
 
 /// Renders `frame` from the robot's pose in `world` with `task`'s camera mount and returns its colour
 /// features.
-fn render_camera(frame: &mut CameraImage, scene: &[SceneItem], world: &World, task: &Task) -> CameraFeatures {
+fn render_camera_into(
+    frame: &mut CameraImage,
+    scene: &[SceneItem],
+    world: &World,
+    task: &Task,
+) -> CameraFeatures {
     frame.render(
         scene,
         world,

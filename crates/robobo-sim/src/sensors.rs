@@ -299,8 +299,9 @@ struct Beyond {
     t_wall: f32,
     /// The ray's interval over the target area (empty when it misses it).
     target: (f32, f32),
-    /// Lens height and wall height (m).
+    /// The lens's height (m).
     lens: f32,
+    /// The arena walls' height (m).
     wall_height: f32,
 }
 
@@ -387,12 +388,8 @@ fn fill_column(
 ) {
     let lens = beyond.lens;
     let (t_wall, (target_in, target_out)) = (beyond.t_wall, beyond.target);
-    // The rows where `holds` is false (the first row where it holds, for a test that turns true).
-    let rows_not = |values: &[f32], holds: &dyn Fn(f32) -> bool| {
-        values.iter().fold(0u32, |n, &v| n + u32::from(!holds(v))) as usize
-    };
-    let floor_row = rows_not(row_floor, &|f| lens * f < t_wall);
-    let wall_row = rows_not(row_tan, &|tan| lens + t_wall * tan <= beyond.wall_height);
+    let floor_row = rows_not(row_floor, |f| lens * f < t_wall);
+    let wall_row = rows_not(row_tan, |tan| lens + t_wall * tan <= beyond.wall_height);
     let sky_end = wall_row.min(floor_row);
     materials[..sky_end].fill(Material::Sky as u8);
     depth[..sky_end].fill(f32::INFINITY);
@@ -404,15 +401,15 @@ fn fill_column(
     }
     // The floor point comes nearer down the column: beyond the target's far edge, then inside, then
     // short of its near edge.
-    let target_from = rows_not(row_floor, &|f| lens * f <= target_out).max(floor_row);
-    let target_to = (row_floor.len() - rows_not(row_floor, &|f| lens * f >= target_in)).max(target_from);
+    let target_from = rows_not(row_floor, |f| lens * f <= target_out).max(floor_row);
+    let target_to = (row_floor.len() - rows_not(row_floor, |f| lens * f >= target_in)).max(target_from);
     materials[target_from..target_to].fill(Material::Target as u8);
 
     let mut decided_from = row_tan.len();
     for hit in hits {
-        let floor_row = rows_not(row_floor, &|f| floor_first(lens * f, hit));
-        let face_row = rows_not(row_tan, &|tan| face_below(lens, tan, hit));
-        let top_row = rows_not(row_tan, &|tan| top_below(lens, tan, hit));
+        let floor_row = rows_not(row_floor, |f| floor_first(lens * f, hit));
+        let face_row = rows_not(row_tan, |tan| face_below(lens, tan, hit));
+        let top_row = rows_not(row_tan, |tan| top_below(lens, tan, hit));
         let first = floor_row.min(face_row).min(top_row);
         if first < decided_from {
             let (t0, _, height, m) = *hit;
@@ -432,6 +429,12 @@ fn fill_column(
             break;
         }
     }
+}
+
+/// The rows where `holds` is false: the first row where it holds, for a test that turns true once
+/// down a column (counted without a branch, so the compiler vectorises it).
+fn rows_not(values: &[f32], holds: impl Fn(f32) -> bool) -> usize {
+    values.iter().fold(0u32, |n, &v| n + u32::from(!holds(v))) as usize
 }
 
 /// The camera's colour features, counted from the material each pixel sees: an exact colour mask
