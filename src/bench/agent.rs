@@ -35,7 +35,7 @@ use agent::{Batch, CandleReference, Dqn, DqnConfig, Kernel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::{Figure, median_of};
+use super::{Figure, median_result};
 
 /// Observation length of the benchmark network (the push-home task's inputs) and its actions.
 const OBSERVATION_LEN: usize = 14;
@@ -92,23 +92,6 @@ fn micros_per_action(
     let elapsed = start.elapsed().as_secs_f64();
     std::hint::black_box(sink);
     Ok(elapsed * 1e6 / count as f64)
-}
-
-/// Runs `measure` `runs` times (after one warm-up) and returns the median; the first error stops it.
-fn median_result(runs: usize, mut measure: impl FnMut() -> anyhow::Result<f64>) -> anyhow::Result<f64> {
-    measure()?;
-    let mut error = None;
-    let value = median_of(runs, || match measure() {
-        Ok(v) => v,
-        Err(e) => {
-            error.get_or_insert(e);
-            f64::NAN
-        }
-    });
-    match error {
-        Some(e) => Err(e),
-        None => Ok(value),
-    }
 }
 
 /// Measures the agent figures, each the median of `runs` runs.
@@ -169,9 +152,14 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         generic_runs.push(updates_per_s(250, &batches, |b| Ok(generic.train_on_batch(b)?))?);
     }
     let (fused_ups, generic_ups) = (super::median(&fused_runs), super::median(&generic_runs));
-    let measured_peak = (!peak_runs.is_empty()).then(|| super::median(&peak_runs));
-    let fused_cpu_ups = (!fused_cpu_runs.is_empty()).then(|| super::median(&fused_cpu_runs));
-    let fraction = (!fractions.is_empty()).then(|| super::median(&fractions));
+    // The three are pushed together, in rounds where both on-CPU times were known.
+    let measured = (!fractions.is_empty()).then(|| {
+        (
+            super::median(&peak_runs),
+            super::median(&fused_cpu_runs),
+            super::median(&fractions),
+        )
+    });
     let peak = Peak::of_this_cpu();
 
     let candle_act = median_result(runs, || {
@@ -255,7 +243,7 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
             "%",
         ),
     ]);
-    if let (Some(measured), Some(fused_cpu_ups), Some(fraction)) = (measured_peak, fused_cpu_ups, fraction) {
+    if let Some((measured, fused_cpu_ups, fraction)) = measured {
         figures.extend([
             Figure::new(
                 "agent cpu_fp32_measured_peak (AVX-512 FMA loop, 16 chains, on-CPU)",

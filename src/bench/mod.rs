@@ -63,6 +63,27 @@ pub fn median_of(runs: usize, mut measure: impl FnMut() -> f64) -> f64 {
     median(&values)
 }
 
+/// Runs `measure` `runs` times (after one warm-up) and returns the median, or the first error any run
+/// returned.
+pub(crate) fn median_result(
+    runs: usize,
+    mut measure: impl FnMut() -> anyhow::Result<f64>,
+) -> anyhow::Result<f64> {
+    measure()?;
+    let mut error = None;
+    let value = median_of(runs, || match measure() {
+        Ok(v) => v,
+        Err(e) => {
+            error.get_or_insert(e);
+            f64::NAN
+        }
+    });
+    match error {
+        Some(e) => Err(e),
+        None => Ok(value),
+    }
+}
+
 /// Nanoseconds this thread has spent on a CPU (Linux's `/proc/thread-self/schedstat`), if known.
 ///
 /// On a shared machine wall time includes the time other processes hold the core; on-CPU time does not,

@@ -6,7 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robobo_sim::{Env, Task};
 
-use super::{Figure, median_of, seconds};
+use super::{Figure, median_of, median_result, seconds};
 
 /// Agent steps per timed run.
 const STEPS: u64 = 20_000;
@@ -55,10 +55,10 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
         figures.push(Figure::new(format!("{name} step"), per_step * 1e6, "us/step"));
         figures.push(Figure::new(format!("{name} reset"), resets * 1e6, "us/reset"));
         let mut run_index = 0;
-        let per_frame = median_of(runs, || {
+        let per_frame = median_result(runs, || {
             run_index += 1;
-            camera_seconds(&mut env, run_index)
-        });
+            Ok(camera_seconds(&mut env, run_index)?)
+        })?;
         figures.push(Figure::new(
             format!("{name} camera_render"),
             per_frame * 1e6,
@@ -71,21 +71,17 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
 /// Camera frames timed per run: each from a new pose, so the figure covers what the robot sees.
 const FRAMES: u64 = 2_000;
 
-/// Seconds per camera frame (the render alone, which every step also does), over [`FRAMES`] poses of a
-/// random drive; a failed step only ends the drive early.
-fn camera_seconds(env: &mut Env, seed: u64) -> f64 {
+/// Seconds per camera frame (the render alone, which every step of a task with colour to see also does;
+/// avoid's steps skip it, `Task::camera_sees_no_colour`), over [`FRAMES`] poses of a random drive.
+fn camera_seconds(env: &mut Env, seed: u64) -> Result<f64, robobo_sim::SimError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(1 << 32));
     env.reset(seed);
     let mut total = 0.0;
     let mut frames = 0;
     for _ in 0..FRAMES {
         let action = rng.random_range(0..env.num_actions());
-        match env.step(action) {
-            Ok(step) if step.done() => {
-                env.reset(seed.wrapping_add(frames + 1));
-            }
-            Ok(_) => {}
-            Err(_) => break,
+        if env.step(action)?.done() {
+            env.reset(seed.wrapping_add(frames + 1));
         }
         // Four renders of the same pose per timer read keep the clock's own cost out of the figure.
         total += seconds(|| {
@@ -95,7 +91,7 @@ fn camera_seconds(env: &mut Env, seed: u64) -> f64 {
         });
         frames += 4;
     }
-    total / frames.max(1) as f64
+    Ok(total / frames as f64)
 }
 
 /// `steps` random actions, resetting finished episodes; returns the episodes finished.

@@ -9,7 +9,7 @@ use crate::env::Env;
 use crate::error::{ErrorKind, SimError};
 use crate::geometry::{Obb, Vec2};
 use crate::robot;
-use crate::sensors::{Material, ray_distance};
+use crate::sensors::{CameraImage, Material, ray_distance};
 
 const BACKGROUND: Rgb<u8> = Rgb([40, 44, 52]);
 
@@ -158,7 +158,11 @@ pub fn render_top_down(env: &Env, size: u32) -> RgbImage {
 
 /// The camera's current image, each pixel drawn as a `scale` x `scale` block.
 pub fn render_camera(env: &Env, scale: u32) -> RgbImage {
-    let camera = env.camera_image();
+    draw_camera(&env.camera_image(), scale)
+}
+
+/// `camera`'s image, each pixel drawn as a `scale` x `scale` block.
+fn draw_camera(camera: &CameraImage, scale: u32) -> RgbImage {
     let scale = scale.max(1);
     let (w, h) = (camera.width() as u32, camera.height() as u32);
     let mut image = RgbImage::from_pixel(w * scale, h * scale, BACKGROUND);
@@ -178,9 +182,10 @@ pub fn render_camera(env: &Env, scale: u32) -> RgbImage {
 /// The top-down view with the camera image inset in its top-left corner (with a thin border).
 pub fn render_frame(env: &Env, size: u32) -> RgbImage {
     let mut frame = render_top_down(env, size);
+    // Taken once: in a task whose camera sees no colour, each call renders the frame.
     let camera = env.camera_image();
     let scale = (size / 3 / camera.width().max(1) as u32).max(1);
-    let inset = render_camera(env, scale);
+    let inset = draw_camera(&camera, scale);
     let (x0, y0) = (6u32, 6u32);
     for y in 0..inset.height() + 4 {
         for x in 0..inset.width() + 4 {
