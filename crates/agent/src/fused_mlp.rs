@@ -30,6 +30,8 @@
     reason = "AVX-512 loads/stores and target-feature calls; see the module documentation"
 )]
 
+use crate::aligned::Aligned;
+
 /// Vector lanes of one AVX-512 register of `f32`.
 pub(crate) const LANES: usize = 16;
 
@@ -654,10 +656,10 @@ pub(crate) struct FusedActs {
     /// The batch rounded up to whole vectors.
     bp: usize,
     /// `t[l]`: dense layer `l`'s input, `sizes[l] x bp` (`t[0]` the observations); the last the output.
-    t: Vec<Vec<f32>>,
+    t: Vec<Aligned>,
     /// Back-propagated gradients, `width x bp`, two buffers swapped layer by layer.
-    grad_a: Vec<f32>,
-    grad_b: Vec<f32>,
+    grad_a: Aligned,
+    grad_b: Aligned,
 }
 
 impl FusedActs {
@@ -668,9 +670,9 @@ impl FusedActs {
         Self {
             cpu,
             bp,
-            t: sizes.iter().map(|&n| vec![0.0; n * bp]).collect(),
-            grad_a: vec![0.0; widest * bp],
-            grad_b: vec![0.0; widest * bp],
+            t: sizes.iter().map(|&n| Aligned::zeros(n * bp)).collect(),
+            grad_a: Aligned::zeros(widest * bp),
+            grad_b: Aligned::zeros(widest * bp),
         }
     }
 
@@ -680,7 +682,7 @@ impl FusedActs {
         &mut self,
         arch: &crate::network::Architecture,
         params: &[f32],
-        layers: &mut [Vec<f32>],
+        layers: &mut [Aligned],
         batch: usize,
     ) {
         let bp = self.bp;
@@ -711,7 +713,7 @@ impl FusedActs {
         &mut self,
         arch: &crate::network::Architecture,
         params: &[f32],
-        layers: &mut [Vec<f32>],
+        layers: &mut [Aligned],
         batch: usize,
         grad_output: &[f32],
         grads: &mut [f32],

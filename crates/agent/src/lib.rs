@@ -74,6 +74,7 @@
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod aligned;
 mod checkpoint;
 mod config;
 mod conv;

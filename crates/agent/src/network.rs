@@ -7,6 +7,7 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::aligned::Aligned;
 use crate::conv::{ConvGeometry, ConvLayer};
 use crate::error::Error;
 use crate::fused_mlp::{Avx512, FusedActs};
@@ -279,7 +280,7 @@ pub(crate) struct Activations {
     lstm: Option<LstmActs>,
     /// `layers[0]` is the dense part's input, `layers[l + 1]` the output of dense layer `l` (after ReLU
     /// for hidden layers).
-    pub layers: Vec<Vec<f32>>,
+    pub layers: Vec<Aligned>,
     /// Scratch for back-propagated gradients, two buffers swapped layer by layer.
     grad_a: Vec<f32>,
     grad_b: Vec<f32>,
@@ -345,7 +346,7 @@ impl Activations {
                 .collect(),
             conv_out: convs.iter().map(|g| vec![0.0; g.output_len() * images]).collect(),
             lstm: arch.lstm().map(|g| LstmActs::new(g, batch)),
-            layers: arch.sizes().iter().map(|&n| vec![0.0; n * batch]).collect(),
+            layers: arch.sizes().iter().map(|&n| Aligned::zeros(n * batch)).collect(),
             grad_a: vec![0.0; widest],
             grad_b: vec![0.0; widest],
             grad_cols: vec![
@@ -373,7 +374,7 @@ impl Activations {
 
     /// The network's outputs, `batch x num_actions`, after [`forward`].
     pub fn output(&self) -> &[f32] {
-        self.layers.last().map(Vec::as_slice).unwrap_or(&[])
+        self.layers.last().map(|l| &l[..]).unwrap_or(&[])
     }
 }
 
