@@ -19,7 +19,10 @@
 //!   and `of_measured_peak`: the same against the core's measured throughput in a loop of independent
 //!   AVX-512 fused multiply-adds ([`agent::fma_probe`]), both on-CPU, the median over rounds of the
 //!   fraction within a round (the updates, then the probe for about as long), which shows how many FMA
-//!   units and what clock the core really gives under AVX-512 load.
+//!   units and what clock the core really gives under AVX-512 load. `fused_forward_128x128
+//!   of_measured_peak`: the hidden layer's forward kernel alone on data that stays in cache
+//!   ([`agent::dense_forward_probe`]), timed after the probe in each round: the kernel's own ceiling,
+//!   which bounds what the update can reach.
 //! - acting: candle forward + argmax; the agent's kernel forward on a batch of one; the agent's plain
 //!   forward from the flat weights (what `act_greedy` uses); a batched choice for 16 observations.
 //! - `cnn_4x64x64`: seed 001's convolutional Q-network (`scenarios/agents/seed001/cnn.ron`'s layers)
@@ -138,6 +141,7 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     // where a median of updates over a median of probes, taken apart, would not.
     let flops = fused.update_flops(BATCH);
     let (mut peak_runs, mut fused_cpu_runs, mut fractions) = (Vec::new(), Vec::new(), Vec::new());
+    let mut layer_fractions = Vec::new();
     for _ in 0..4 * runs.max(1) {
         let before = super::thread_cpu_ns();
         fused_runs.push(updates_per_s(500, &batches, |b| Ok(fused.train_on_batch(b)?))?);
@@ -148,6 +152,14 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
             fused_cpu_runs.push(fused_cpu);
             peak_runs.push(peak);
             fractions.push(flops * fused_cpu / 1e9 / peak);
+            // The hidden layer's forward kernel alone (128 x 128, the batch), on data that stays in cache,
+            // against the same round's probe: what the kernel reaches without the rest of an update.
+            let before = super::thread_cpu_ns();
+            let layer = agent::dense_forward_probe(128, 128, BATCH, 2_500)
+                .and_then(|done| per_cpu_second(done / 1e9, before));
+            if let Some(layer) = layer {
+                layer_fractions.push(layer / peak);
+            }
         }
         generic_runs.push(updates_per_s(250, &batches, |b| Ok(generic.train_on_batch(b)?))?);
     }
@@ -261,6 +273,13 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
                 "%",
             ),
         ]);
+    }
+    if !layer_fractions.is_empty() {
+        figures.push(Figure::new(
+            "agent fused_forward_128x128 of_measured_peak (one layer, in cache, on-CPU, median of rounds)",
+            100.0 * super::median(&layer_fractions),
+            "%",
+        ));
     }
     figures.extend([
         Figure::new("agent candle act_us", candle_act, "us/action"),

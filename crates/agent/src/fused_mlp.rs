@@ -50,6 +50,27 @@ pub fn fma_probe(iterations: usize) -> Option<f64> {
     Some((iterations * FMA_CHAINS * LANES * 2) as f64)
 }
 
+/// Runs the fused kernel's forward pass of one dense layer (`n_in` inputs, `n_out` outputs, ReLU, a batch
+/// of `batch` columns) `iterations` times on fixed inputs that stay in cache, and returns the FLOPs done
+/// (`iterations x 2 x n_in x n_out x batch`), or `None` without AVX-512F. The caller times it against
+/// [`fma_probe`]: what the kernel reaches on data already in L1/L2, without the rest of an update.
+pub fn dense_forward_probe(n_in: usize, n_out: usize, batch: usize, iterations: usize) -> Option<f64> {
+    let cpu = Avx512::detect()?;
+    let bp = padded(batch);
+    let w: Vec<f32> = (0..n_in * n_out).map(|i| (i % 17) as f32 * 0.01 - 0.08).collect();
+    let bias = vec![0.01; n_out];
+    let mut x_t = Aligned::zeros(n_in * bp);
+    for (i, v) in x_t.iter_mut().enumerate() {
+        *v = (i % 13) as f32 * 0.01 - 0.06;
+    }
+    let mut out_t = Aligned::zeros(n_out * bp);
+    for _ in 0..iterations {
+        cpu.forward(&w, &bias, &x_t, &mut out_t, n_in, n_out, bp, true);
+        std::hint::black_box(&mut out_t);
+    }
+    Some(2.0 * (n_in * n_out * batch * iterations) as f64)
+}
+
 /// The batch rounded up to whole vectors: the column count of the feature-major buffers.
 pub(crate) fn padded(batch: usize) -> usize {
     batch.div_ceil(LANES) * LANES
@@ -784,6 +805,23 @@ mod tests {
             "{got} against {expected}"
         );
         assert_eq!(fma_probe(10), Some(10.0 * 16.0 * 16.0 * 2.0));
+    }
+
+    #[test]
+    fn the_dense_forward_probe_counts_the_flops_of_its_batch() {
+        if Avx512::detect().is_none() {
+            assert_eq!(dense_forward_probe(128, 128, 64, 3), None);
+            return;
+        }
+        assert_eq!(
+            dense_forward_probe(128, 128, 64, 3),
+            Some(3.0 * 2.0 * 128.0 * 128.0 * 64.0)
+        );
+        // The padding columns of a batch that is not a whole number of vectors are not counted.
+        assert_eq!(
+            dense_forward_probe(14, 5, 10, 2),
+            Some(2.0 * 2.0 * 14.0 * 5.0 * 10.0)
+        );
     }
 
     #[test]
