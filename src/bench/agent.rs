@@ -10,16 +10,17 @@
 //!   kernel does not report them).
 //! - `candle_host_adam`: the same, with Adam fused into one host loop per tensor.
 //! - `fused_step`: the agent's own step with the fastest kernel for this CPU (`agent::Kernel`; the
-//!   fused AVX-512 MLP kernel where the CPU has AVX-512F), hand-written back-propagation, clip and
+//!   fused MLP kernel on AVX-512F, else on AVX2 with FMA), hand-written back-propagation, clip and
 //!   Adam as single loops; `generic_kernel_step` the same step on candle's `gemm` kernel called
 //!   directly into reused buffers (the path before the fused kernel), measured alternately with it.
 //! - `gflops` and `of_peak`: [`Dqn::update_flops`] (the dense layers' products, 9.40 MFLOP per
 //!   update here) times updates per second, and its fraction of one core's FP32 peak ([`Peak`]:
 //!   detected SIMD width and FMA, an assumed 2 FMA units, the nominal clock); `cpu_fp32_measured_peak`
 //!   and `of_measured_peak`: the same against the core's measured throughput in a loop of independent
-//!   AVX-512 fused multiply-adds ([`agent::fma_probe`]), both on-CPU, the median over rounds of the
-//!   fraction within a round (the updates, then the probe for about as long), which shows how many FMA
-//!   units and what clock the core really gives under AVX-512 load. `fused_forward_128x128
+//!   fused multiply-adds on the fused kernel's vectors ([`agent::fma_probe`]: AVX-512, else AVX2), both
+//!   on-CPU, the median over rounds of the fraction within a round (the updates, then the probe for
+//!   about as long), which shows how many FMA units and what clock the core really gives under vector
+//!   load. `fused_forward_128x128
 //!   of_measured_peak`: the hidden layer's forward kernel alone on data that stays in cache
 //!   ([`agent::dense_forward_probe`]), timed after the probe in each round: the kernel's own ceiling,
 //!   which bounds what the update can reach.
@@ -258,7 +259,13 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
     if let Some((measured, fused_cpu_ups, fraction)) = measured {
         figures.extend([
             Figure::new(
-                "agent cpu_fp32_measured_peak (AVX-512 FMA loop, 16 chains, on-CPU)",
+                format!(
+                    "agent cpu_fp32_measured_peak ({} FMA loop, on-CPU)",
+                    match best_kernel {
+                        Kernel::FusedAvx512 => "AVX-512, 16 chains of 16 lanes",
+                        _ => "AVX2, 12 chains of 8 lanes",
+                    }
+                ),
                 measured,
                 "GFLOP/s",
             ),

@@ -364,8 +364,8 @@ impl Dqn {
         self.updates
     }
 
-    /// The kernel that runs the dense layers of the training step and of batched acting: the fused
-    /// AVX-512 one for a plain MLP on a CPU that has it, else the generic one.
+    /// The kernel that runs the dense layers of the training step and of batched acting: for a plain
+    /// MLP the fused one, on AVX-512 or else AVX2 with FMA where the CPU has either, else the generic one.
     pub fn kernel(&self) -> Kernel {
         self.learner.kernel()
     }
@@ -379,7 +379,10 @@ impl Dqn {
         } else {
             Err(Error::invalid(
                 "kernel",
-                format!("{kernel:?} cannot run this network on this CPU (it needs a plain MLP and AVX-512F)"),
+                format!(
+                    "{kernel:?} cannot run this network on this CPU (a fused kernel needs a plain MLP and \
+                     its instruction set: AVX-512F, or AVX2 and FMA)"
+                ),
             ))
         }
     }

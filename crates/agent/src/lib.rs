@@ -30,10 +30,11 @@
 //!
 //! A run is deterministic from its seed and uses one thread: the training step calls candle's matrix
 //! kernel (`gemm`) directly with no thread pool, so the numbers do not depend on `RAYON_NUM_THREADS`.
-//! On a CPU with AVX-512F a plain MLP's dense layers run instead on a kernel written for these shapes
-//! (`fused_mlp.rs`, [`Kernel::FusedAvx512`]), chosen at run time; it rounds differently from the
-//! generic one (within 1e-5 on the tests' networks), so a run's numbers depend on which kernel the
-//! CPU selects ([`Dqn::kernel`] says which; [`Dqn::set_kernel`] chooses).
+//! On a CPU with AVX-512F, or AVX2 and FMA, a plain MLP's dense layers run instead on a kernel written
+//! for these shapes (`fused_mlp.rs`, [`Kernel::FusedAvx512`], [`Kernel::FusedAvx2`]), chosen at run
+//! time. The two fused variants give the same numbers bit for bit; they round differently from the
+//! generic one (within 1e-5 on the tests' networks), so a run's numbers depend on whether the CPU
+//! selects a fused kernel ([`Dqn::kernel`] says which; [`Dqn::set_kernel`] chooses).
 //!
 //! # Example
 //!

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::aligned::Aligned;
 use crate::conv::{ConvGeometry, ConvLayer};
 use crate::error::Error;
-use crate::fused_mlp::{Avx512, FusedActs};
+use crate::fused_mlp::{FusedActs, FusedCpu, Isa};
 use crate::kernels::{MatRef, matmul};
 use crate::lstm::{self, LstmActs, LstmGeometry};
 
@@ -242,27 +242,38 @@ impl Architecture {
 pub enum Kernel {
     /// candle's `gemm` kernel into reused buffers: any network (convolutions, LSTM), any CPU.
     Generic,
-    /// The fused MLP kernel (`fused_mlp.rs`): plain MLPs on a CPU with AVX-512F. It rounds differently
-    /// from [`Kernel::Generic`] (other summation order, fused multiply-adds), within 1e-5 on the tests'
-    /// networks.
+    /// The fused MLP kernel (`fused_mlp.rs`) on AVX-512F: plain MLPs. It rounds differently from
+    /// [`Kernel::Generic`] (other summation order, fused multiply-adds), within 1e-5 on the tests'
+    /// networks, and exactly as [`Kernel::FusedAvx2`].
     FusedAvx512,
+    /// The same fused kernel on AVX2 with FMA, for CPUs without AVX-512: the same numbers, bit for bit,
+    /// as [`Kernel::FusedAvx512`].
+    FusedAvx2,
 }
 
 impl Kernel {
     /// The fastest kernel available for `arch` on this CPU.
     pub(crate) fn best(arch: &Architecture) -> Self {
-        if Self::FusedAvx512.supports(arch) {
-            Self::FusedAvx512
-        } else {
-            Self::Generic
-        }
+        [Self::FusedAvx512, Self::FusedAvx2]
+            .into_iter()
+            .find(|kernel| kernel.supports(arch))
+            .unwrap_or(Self::Generic)
     }
 
     /// Whether this kernel can run `arch` on this CPU.
     pub(crate) fn supports(self, arch: &Architecture) -> bool {
+        match self.fused_isa() {
+            None => true,
+            Some(isa) => arch.image().is_none() && FusedCpu::with(isa).is_some(),
+        }
+    }
+
+    /// The instruction set of a fused kernel (`None` for [`Kernel::Generic`]).
+    fn fused_isa(self) -> Option<Isa> {
         match self {
-            Self::Generic => true,
-            Self::FusedAvx512 => arch.image().is_none() && Avx512::detect().is_some(),
+            Self::Generic => None,
+            Self::FusedAvx512 => Some(Isa::Avx512),
+            Self::FusedAvx2 => Some(Isa::Avx2),
         }
     }
 }
@@ -286,7 +297,8 @@ pub(crate) struct Activations {
     grad_b: Vec<f32>,
     /// Scratch for one image's im2col gradient.
     grad_cols: Vec<f32>,
-    /// The fused kernel's buffers, when it runs this network ([`Kernel::FusedAvx512`]).
+    /// The fused kernel's buffers, when it runs this network ([`Kernel::FusedAvx512`],
+    /// [`Kernel::FusedAvx2`]).
     fused: Option<FusedActs>,
     pub batch: usize,
 }
@@ -299,10 +311,9 @@ impl Activations {
 
     /// Buffers for `batch` rows run by `kernel` ([`Kernel::Generic`] where `kernel` cannot run `arch`).
     pub fn with_kernel(arch: &Architecture, batch: usize, kernel: Kernel) -> Self {
-        let fused = match (kernel, Avx512::detect()) {
-            (Kernel::FusedAvx512, Some(cpu)) if kernel.supports(arch) && batch > 0 => {
-                Some(FusedActs::new(cpu, arch.sizes(), batch))
-            }
+        let cpu = kernel.fused_isa().and_then(FusedCpu::with);
+        let fused = match cpu {
+            Some(cpu) if kernel.supports(arch) && batch > 0 => Some(FusedActs::new(cpu, arch.sizes(), batch)),
             _ => None,
         };
         Self {
@@ -313,10 +324,10 @@ impl Activations {
 
     /// The kernel that runs these buffers.
     pub fn kernel(&self) -> Kernel {
-        if self.fused.is_some() {
-            Kernel::FusedAvx512
-        } else {
-            Kernel::Generic
+        match self.fused.as_ref().map(FusedActs::isa) {
+            Some(Isa::Avx512) => Kernel::FusedAvx512,
+            Some(Isa::Avx2) => Kernel::FusedAvx2,
+            None => Kernel::Generic,
         }
     }
 

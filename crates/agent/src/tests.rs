@@ -966,7 +966,7 @@ fn q_scale_is_the_mean_max_q_and_changes_no_trajectory() {
     assert!(probed.q_scale(&[]).is_err());
 }
 
-/// The fused AVX-512 kernel and the generic (candle gemm) kernel report the same Q-scale and the same
+/// The fused kernel (AVX-512, else AVX2) and the generic (candle gemm) kernel report the same Q-scale and the same
 /// TD-target scale, to their rounding, over the same training on the paper's network shape.
 #[test]
 fn q_scale_and_td_targets_agree_between_kernels() {
@@ -980,7 +980,7 @@ fn q_scale_and_td_targets_agree_between_kernels() {
     let mut generic = Dqn::new(14, 7, &config, 21).unwrap();
     generic.set_kernel(Kernel::Generic).unwrap();
     let mut fused = generic.clone();
-    if fused.set_kernel(Kernel::FusedAvx512).is_err() {
+    if fused.set_kernel(Kernel::FusedAvx512).is_err() && fused.set_kernel(Kernel::FusedAvx2).is_err() {
         // Nothing to compare on this CPU: every network runs the generic kernel.
         assert_eq!(fused.kernel(), Kernel::Generic);
         return;
