@@ -47,7 +47,7 @@ pub(crate) const LANES: usize = 16;
 pub(crate) const FMA_CHAINS: usize = 16;
 
 /// Runs `iterations` rounds of independent fused multiply-adds on the widest vectors of this CPU that
-/// the fused kernel uses ([`FMA_CHAINS`] 16-lane AVX-512 ones, or 12 8-lane AVX2 ones; no memory
+/// the fused kernel uses (16 16-lane AVX-512 ones, or 12 8-lane AVX2 ones; no memory
 /// traffic: the most FP32 work a core can do) and returns the FLOPs done (`iterations x chains x lanes x
 /// 2`), or `None` on a CPU without AVX-512F or AVX2 and FMA. The caller times it: the rate is this
 /// core's measured FP32 ceiling, which the fused kernel can be held to (the FMA units per core and the
