@@ -20,8 +20,8 @@
 //!   fused multiply-adds on the fused kernel's vectors ([`agent::fma_probe`]: AVX-512, else AVX2), both
 //!   on-CPU, the median over rounds of the fraction within a round (the updates, then the probe for
 //!   about as long), which shows how many FMA units and what clock the core really gives under vector
-//!   load. `fused_forward_128x128
-//!   of_measured_peak`: the hidden layer's forward kernel alone on data that stays in cache
+//!   load. `fused_forward_128x128 of_measured_peak`: the hidden layer's forward kernel alone on data
+//!   that stays in cache
 //!   ([`agent::dense_forward_probe`]), timed after the probe in each round: the kernel's own ceiling,
 //!   which bounds what the update can reach.
 //! - acting: candle forward + argmax; the agent's kernel forward on a batch of one; the agent's plain
@@ -256,15 +256,12 @@ pub fn run(runs: usize) -> anyhow::Result<Vec<Figure>> {
             "%",
         ),
     ]);
-    if let Some((measured, fused_cpu_ups, fraction)) = measured {
+    if let (Some((measured, fused_cpu_ups, fraction)), Some(probe)) = (measured, agent::fma_probe_shape()) {
         figures.extend([
             Figure::new(
                 format!(
-                    "agent cpu_fp32_measured_peak ({} FMA loop, on-CPU)",
-                    match best_kernel {
-                        Kernel::FusedAvx512 => "AVX-512, 16 chains of 16 lanes",
-                        _ => "AVX2, 12 chains of 8 lanes",
-                    }
+                    "agent cpu_fp32_measured_peak (FMA loop, {} chains of {} lanes, on-CPU)",
+                    probe.chains, probe.lanes
                 ),
                 measured,
                 "GFLOP/s",

@@ -42,20 +42,32 @@ use crate::aligned::Aligned;
 /// Lanes of the kernels' vector of `f32`: one AVX-512 register, or two AVX2 registers.
 pub(crate) const LANES: usize = 16;
 
-/// Independent accumulators of the AVX-512 [`FusedCpu::fma_chains`]: an FMA's latency (4 cycles on
-/// Skylake-SP) times up to 2 units, with room to spare, in 16 of the 32 vector registers.
-pub(crate) const FMA_CHAINS: usize = 16;
+/// The loop of [`fma_probe`] on one instruction set: independent chains of fused multiply-adds, one
+/// register each, and the register's lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FmaProbeShape {
+    /// Independent accumulators: enough to cover an FMA's latency on every FMA unit.
+    pub chains: usize,
+    /// `f32` lanes of one register.
+    pub lanes: usize,
+}
+
+/// The shape of [`fma_probe`]'s loop on this CPU, or `None` where it does not run.
+pub fn fma_probe_shape() -> Option<FmaProbeShape> {
+    FusedCpu::detect().map(|cpu| cpu.isa().fma_probe_shape())
+}
 
 /// Runs `iterations` rounds of independent fused multiply-adds on the widest vectors of this CPU that
-/// the fused kernel uses (16 16-lane AVX-512 ones, or 12 8-lane AVX2 ones; no memory
-/// traffic: the most FP32 work a core can do) and returns the FLOPs done (`iterations x chains x lanes x
-/// 2`), or `None` on a CPU without AVX-512F or AVX2 and FMA. The caller times it: the rate is this
-/// core's measured FP32 ceiling, which the fused kernel can be held to (the FMA units per core and the
-/// clock under vector load cannot be read from the CPU; `robobo-lab bench agent` prints it).
+/// the fused kernel uses ([`fma_probe_shape`]; no memory traffic: the most FP32 work a core can do) and
+/// returns the FLOPs done (`iterations x chains x lanes x 2`), or `None` on a CPU without AVX-512F or
+/// AVX2 and FMA. The caller times it: the rate is this core's measured FP32 ceiling, which the fused
+/// kernel can be held to (the FMA units per core and the clock under vector load cannot be read from
+/// the CPU; `robobo-lab bench agent` prints it).
 pub fn fma_probe(iterations: usize) -> Option<f64> {
     let cpu = FusedCpu::detect()?;
     std::hint::black_box(cpu.fma_chains(std::hint::black_box(iterations)));
-    Some((iterations * cpu.fma_lanes_per_round() * 2) as f64)
+    let shape = cpu.isa().fma_probe_shape();
+    Some((iterations * shape.chains * shape.lanes * 2) as f64)
 }
 
 /// Runs the fused kernel's forward pass of one dense layer (`n_in` inputs, `n_out` outputs, ReLU, a batch
@@ -91,6 +103,21 @@ pub(crate) enum Isa {
     Avx512,
     /// AVX2 with FMA: a vector is two 8-lane registers.
     Avx2,
+}
+
+impl Isa {
+    /// The FMA probe's loop on this instruction set: on AVX-512, 16 chains in 16 of the 32 registers (an
+    /// FMA's latency of 4 cycles on Skylake-SP times up to 2 units, with room to spare); on AVX2, 12 of
+    /// the 16 (a latency of 4 to 5 cycles times 2 units).
+    pub const fn fma_probe_shape(self) -> FmaProbeShape {
+        match self {
+            Isa::Avx512 => FmaProbeShape {
+                chains: 16,
+                lanes: 16,
+            },
+            Isa::Avx2 => FmaProbeShape { chains: 12, lanes: 8 },
+        }
+    }
 }
 
 /// Proof that this CPU runs an [`Isa`]; the only way to reach the kernels. Built by
@@ -177,23 +204,12 @@ impl FusedCpu {
         dispatch!(self, input_gradient(w, dz_t, h_t, dx_t, n_in, n_out, bp))
     }
 
-    /// `iterations` rounds of independent fused multiply-adds (`v = v * a + b`, [`FMA_CHAINS`] 16-lane
-    /// chains on AVX-512, 12 8-lane ones on AVX2), the most FP32 work a core can do per cycle: enough
-    /// chains to cover the instruction's latency on every FMA unit, no memory traffic. Returns the
-    /// chains' sum (so that the work is not optimised away).
+    /// `iterations` rounds of independent fused multiply-adds (`v = v * a + b`, in the loop of
+    /// [`Isa::fma_probe_shape`]), the most FP32 work a core can do per cycle: enough chains to cover the
+    /// instruction's latency on every FMA unit, no memory traffic. Returns the chains' sum (so that the
+    /// work is not optimised away).
     pub fn fma_chains(self, iterations: usize) -> f32 {
         dispatch!(self, fma_chains(iterations))
-    }
-
-    /// The multiply-adds of one round of [`FusedCpu::fma_chains`]: its chains times their lanes.
-    pub fn fma_lanes_per_round(self) -> usize {
-        match self.0 {
-            Isa::Avx512 => FMA_CHAINS * LANES,
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => x86::avx2::FMA_CHAINS * 8,
-            #[cfg(not(target_arch = "x86_64"))]
-            Isa::Avx2 => 0,
-        }
     }
 
     /// [`to_feature_major`] through registers, a 16 x 16 block per transpose.
@@ -309,6 +325,24 @@ mod x86 {
             const ROWS: usize = $rows;
             const VECS: usize = $vecs;
 
+            /// Calls `tile(r, n, row, column)` for each tile of an output of `rows` feature-major rows
+            /// of `bp` columns: `r <= ROWS` rows from `row`, `n <= VECS` vectors from `column`
+            /// (forward and input gradient; the weight gradient tiles its output along the inputs).
+            #[inline(always)]
+            fn for_each_tile(rows: usize, bp: usize, mut tile: impl FnMut(usize, usize, usize, usize)) {
+                let mut row = 0;
+                while row < rows {
+                    let r = (rows - row).min(ROWS);
+                    let mut column = 0;
+                    while column < bp {
+                        let n = ((bp - column) / LANES).min(VECS);
+                        tile(r, n, row, column);
+                        column += n * LANES;
+                    }
+                    row += r;
+                }
+            }
+
             /// Feature-major `t` (`n x bp`) into batch-major `rows` (`batch x n`), one 16 x 16 block at a
             /// time through registers ([`V::transpose16`]; gathers, one column per instruction, took 3.6
             /// cycles per value on the AVX-512 Xeon): the block's rows past `n` read as zero, and only its
@@ -393,22 +427,14 @@ mod x86 {
                 bp: usize,
                 relu: bool,
             ) {
-                let mut o = 0;
-                while o < n_out {
-                    let r = (n_out - o).min(ROWS);
-                    let mut c = 0;
-                    while c < bp {
-                        let n = ((bp - c) / LANES).min(VECS);
-                        tile!(
-                            forward_tile,
-                            r,
-                            n,
-                            (w, bias, x_t, out_t, n_in, bp, o, c, relu)
-                        );
-                        c += n * LANES;
-                    }
-                    o += r;
-                }
+                for_each_tile(n_out, bp, |r, n, o, c| {
+                    tile!(
+                        forward_tile,
+                        r,
+                        n,
+                        (w, bias, x_t, out_t, n_in, bp, o, c, relu)
+                    )
+                });
             }
 
             #[allow(clippy::too_many_arguments, reason = "one tile's operands and place")]
@@ -473,22 +499,14 @@ mod x86 {
                 n_out: usize,
                 bp: usize,
             ) {
-                let mut k = 0;
-                while k < n_in {
-                    let r = (n_in - k).min(ROWS);
-                    let mut c = 0;
-                    while c < bp {
-                        let n = ((bp - c) / LANES).min(VECS);
-                        tile!(
-                            input_gradient_tile,
-                            r,
-                            n,
-                            (w, dz_t, h_t, dx_t, n_in, n_out, bp, k, c)
-                        );
-                        c += n * LANES;
-                    }
-                    k += r;
-                }
+                for_each_tile(n_in, bp, |r, n, k, c| {
+                    tile!(
+                        input_gradient_tile,
+                        r,
+                        n,
+                        (w, dz_t, h_t, dx_t, n_in, n_out, bp, k, c)
+                    )
+                });
             }
 
             #[allow(clippy::too_many_arguments, reason = "one tile's operands and place")]
@@ -650,12 +668,12 @@ mod x86 {
             _mm512_storeu_ps, _mm512_unpackhi_ps, _mm512_unpacklo_ps,
         };
 
-        /// See [`crate::fused_mlp::FusedCpu::fma_chains`]: [`crate::fused_mlp::FMA_CHAINS`] chains of
-        /// one register each.
+        /// See [`crate::fused_mlp::FusedCpu::fma_chains`]: one register per chain.
         #[target_feature(enable = "avx512f")]
         pub(in crate::fused_mlp) fn fma_chains(iterations: usize) -> f32 {
+            const CHAINS: usize = crate::fused_mlp::Isa::Avx512.fma_probe_shape().chains;
             let (a, b) = (_mm512_set1_ps(0.999_999), _mm512_set1_ps(1e-7));
-            let mut chains = [_mm512_setzero_ps(); crate::fused_mlp::FMA_CHAINS];
+            let mut chains = [_mm512_setzero_ps(); CHAINS];
             for _ in 0..iterations {
                 for v in &mut chains {
                     *v = _mm512_fmadd_ps(*v, a, b);
@@ -844,16 +862,12 @@ mod x86 {
             _mm256_unpacklo_ps,
         };
 
-        /// Independent accumulators of [`fma_chains`]: 8 lanes each, 12 of the 16 registers (a
-        /// latency of 4 to 5 cycles times 2 FMA units, with room to spare).
-        pub(in crate::fused_mlp) const FMA_CHAINS: usize = 12;
-
-        /// See [`crate::fused_mlp::FusedCpu::fma_chains`]: [`FMA_CHAINS`] chains of one 8-lane
-        /// register each.
+        /// See [`crate::fused_mlp::FusedCpu::fma_chains`]: one 8-lane register per chain.
         #[target_feature(enable = "avx2,fma")]
         pub(in crate::fused_mlp) fn fma_chains(iterations: usize) -> f32 {
+            const CHAINS: usize = crate::fused_mlp::Isa::Avx2.fma_probe_shape().chains;
             let (a, b) = (_mm256_set1_ps(0.999_999), _mm256_set1_ps(1e-7));
-            let mut chains = [_mm256_setzero_ps(); FMA_CHAINS];
+            let mut chains = [_mm256_setzero_ps(); CHAINS];
             for _ in 0..iterations {
                 for v in &mut chains {
                     *v = _mm256_fmadd_ps(*v, a, b);
@@ -1212,10 +1226,7 @@ mod tests {
     fn fused_kernels() -> Vec<Kernel> {
         fused_cpus()
             .into_iter()
-            .map(|cpu| match cpu.isa() {
-                Isa::Avx512 => Kernel::FusedAvx512,
-                Isa::Avx2 => Kernel::FusedAvx2,
-            })
+            .map(|cpu| Kernel::fused(cpu.isa()))
             .collect()
     }
 
@@ -1230,7 +1241,8 @@ mod tests {
             // chain.
             let a = 0.999_999_f64;
             let lane = 1e-7 * (1.0 - a.powi(1000)) / (1.0 - a);
-            let expected = lane * cpu.fma_lanes_per_round() as f64;
+            let shape = cpu.isa().fma_probe_shape();
+            let expected = lane * (shape.chains * shape.lanes) as f64;
             let got = f64::from(cpu.fma_chains(1000));
             assert!(
                 (got - expected).abs() < 1e-4 * expected,
@@ -1242,7 +1254,9 @@ mod tests {
             Isa::Avx512 => 16 * 16,
             Isa::Avx2 => 12 * 8,
         };
-        assert_eq!(best.fma_lanes_per_round(), per_round);
+        let shape = best.isa().fma_probe_shape();
+        assert_eq!(fma_probe_shape(), Some(shape));
+        assert_eq!(shape.chains * shape.lanes, per_round);
         assert_eq!(fma_probe(10), Some(10.0 * per_round as f64 * 2.0));
     }
 

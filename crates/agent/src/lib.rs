@@ -105,7 +105,7 @@ pub use dqn::{Dqn, EpisodeReport, Greedy, MAX_AGENT_VALUES, Mode, QScale, Traini
 pub use env::{Counterfactuals, EnvStep, Environment};
 pub use episode::{Controller, Played, UniformRandom, play_episode};
 pub use error::{Error, ErrorKind, Location};
-pub use fused_mlp::{dense_forward_probe, fma_probe};
+pub use fused_mlp::{FmaProbeShape, dense_forward_probe, fma_probe, fma_probe_shape};
 pub use network::Kernel;
 pub use qlearning::{CounterfactualMdp, EpisodeRecord, Experience, QLearner, QLearningConfig, Training};
 pub use reference::CandleReference;

@@ -268,6 +268,14 @@ impl Kernel {
         }
     }
 
+    /// The fused kernel on `isa`.
+    pub(crate) fn fused(isa: Isa) -> Self {
+        match isa {
+            Isa::Avx512 => Self::FusedAvx512,
+            Isa::Avx2 => Self::FusedAvx2,
+        }
+    }
+
     /// The instruction set of a fused kernel (`None` for [`Kernel::Generic`]).
     fn fused_isa(self) -> Option<Isa> {
         match self {
@@ -311,11 +319,11 @@ impl Activations {
 
     /// Buffers for `batch` rows run by `kernel` ([`Kernel::Generic`] where `kernel` cannot run `arch`).
     pub fn with_kernel(arch: &Architecture, batch: usize, kernel: Kernel) -> Self {
-        let cpu = kernel.fused_isa().and_then(FusedCpu::with);
-        let fused = match cpu {
-            Some(cpu) if kernel.supports(arch) && batch > 0 => Some(FusedActs::new(cpu, arch.sizes(), batch)),
-            _ => None,
-        };
+        let fused = kernel
+            .fused_isa()
+            .and_then(FusedCpu::with)
+            .filter(|_| kernel.supports(arch) && batch > 0)
+            .map(|cpu| FusedActs::new(cpu, arch.sizes(), batch));
         Self {
             fused,
             ..Self::generic(arch, batch)
@@ -324,11 +332,9 @@ impl Activations {
 
     /// The kernel that runs these buffers.
     pub fn kernel(&self) -> Kernel {
-        match self.fused.as_ref().map(FusedActs::isa) {
-            Some(Isa::Avx512) => Kernel::FusedAvx512,
-            Some(Isa::Avx2) => Kernel::FusedAvx2,
-            None => Kernel::Generic,
-        }
+        self.fused
+            .as_ref()
+            .map_or(Kernel::Generic, |fused| Kernel::fused(fused.isa()))
     }
 
     fn generic(arch: &Architecture, batch: usize) -> Self {
