@@ -10,7 +10,7 @@ use std::path::Path;
 use std::process::Command;
 
 /// What the build depends on besides git's own files: any change here can change the code.
-/// `scenarios` too: its files are compiled into the binary (`src/scenarios.rs`).
+/// `scenarios` too: its files are compiled into the binary (`crates/robobo-compose/src/scenarios.rs`).
 const CODE: [&str; 6] = [
     "src",
     "crates",

@@ -7,7 +7,7 @@ use std::path::Path;
 use reward_fsm::{ImportOptions, Machine, RuleKind};
 use serde::Serialize;
 
-use crate::error::{Error, Result};
+use robobo_runner::{Error, Result};
 
 /// What `check` prints: the warnings (one line each, `file:line:column: context: warning: ...`) and the
 /// one-line summary. A machine that does not load is an error in the same `file:line:column` form.

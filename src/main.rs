@@ -5,11 +5,20 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use robobo_lab::grid::{self, GridOptions, Shard, ShardSpec};
-use robobo_lab::scenarios::Scenarios;
+use robobo_compose::{Kind, Scenarios};
+use robobo_runner::{self as grid, CodeVersion, GridOptions, Shard, ShardSpec};
+
+mod machine_cli;
+mod repro_cli;
+
+/// The code this binary was built from: the crate version and the git commit (`build.rs`), as a grid
+/// slice's manifest records them.
+fn code_version() -> CodeVersion {
+    CodeVersion::new(env!("CARGO_PKG_VERSION"), env!("ROBOBO_LAB_GIT_COMMIT"))
+}
 
 /// `robobo-lab --version`: the crate version and the git commit, as a grid slice's manifest records them.
-static VERSION: std::sync::LazyLock<String> = std::sync::LazyLock::new(grid::code_version);
+static VERSION: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| code_version().to_string());
 
 /// Reward-shaping research on a simulated Robobo.
 #[derive(Debug, Parser)]
@@ -121,7 +130,7 @@ enum Command {
         scenarios: PathBuf,
     },
     /// Regenerate a source paper's study: `robobo-lab repro seed000` (tables, tests and plots).
-    Repro(robobo_lab::repro::ReproArgs),
+    Repro(repro_cli::ReproArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -305,13 +314,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Slurm(args) => slurm(args)?,
         Command::Check { file } => {
-            let report = robobo_lab::machine_cli::check(&file)?;
+            let report = machine_cli::check(&file)?;
             for warning in &report.warnings {
                 eprintln!("{warning}");
             }
             println!("{}", report.summary);
         }
-        Command::Dot { file } => print!("{}", robobo_lab::machine_cli::dot(&file)?),
+        Command::Dot { file } => print!("{}", machine_cli::dot(&file)?),
         Command::ImportRm {
             file,
             semantics,
@@ -324,7 +333,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 },
                 automatic_shaping,
             };
-            print!("{}", robobo_lab::machine_cli::import_rm(&file, &options)?);
+            print!("{}", machine_cli::import_rm(&file, &options)?);
         }
         Command::Trace {
             machine,
@@ -333,10 +342,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             reset_on,
             gamma,
         } => {
-            let options = robobo_lab::machine_cli::TraceOptions { reset_on, gamma };
-            let csv = robobo_lab::machine_cli::trace(&machine, &signals, &options)?;
+            let options = machine_cli::TraceOptions { reset_on, gamma };
+            let csv = machine_cli::trace(&machine, &signals, &options)?;
             match out {
-                Some(path) => robobo_lab::files::write_atomic(&path, &csv)?,
+                Some(path) => robobo_runner::files::write_atomic(&path, &csv)?,
                 None => {
                     use std::io::Write as _;
                     std::io::stdout().write_all(&csv)?;
@@ -345,10 +354,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Bench { target, runs } => {
             let figures = match target {
-                BenchTarget::Fsm => robobo_lab::bench::fsm::run(runs)?,
-                BenchTarget::Sim => robobo_lab::bench::sim::run(runs)?,
-                BenchTarget::Agent => robobo_lab::bench::agent::run(runs)?,
-                BenchTarget::Train => robobo_lab::bench::train::run(runs, Path::new("scenarios"))?,
+                BenchTarget::Fsm => robobo_bench::fsm::run(runs)?,
+                BenchTarget::Sim => robobo_bench::sim::run(runs)?,
+                BenchTarget::Agent => robobo_bench::agent::run(runs)?,
+                BenchTarget::Train => robobo_bench::train::run(runs, Path::new("scenarios"))?,
             };
             for figure in figures {
                 println!("{figure}");
@@ -360,11 +369,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seeds,
             scenarios,
         } => {
-            let path = Scenarios::new(&scenarios).resolve(robobo_lab::scenarios::Kind::Task, &task)?;
+            let path = Scenarios::new(&scenarios).resolve(Kind::Task, &task)?;
             let task = robobo_sim::Task::from_path(&path)?;
-            print!("{}", robobo_lab::calibrate::calibrate(&task, seeds)?.markdown());
+            print!("{}", robobo_runner::calibrate(&task, seeds)?.markdown());
         }
-        Command::Repro(args) => robobo_lab::repro::run_cli(&args)?,
+        Command::Repro(args) => repro_cli::run_cli(&args, &code_version())?,
     }
     Ok(())
 }
@@ -372,21 +381,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let scenarios = Scenarios::new(&args.scenarios);
     let task = match &args.task {
-        Some(name) => Some(scenarios.resolve(robobo_lab::scenarios::Kind::Task, name)?),
+        Some(name) => Some(scenarios.resolve(Kind::Task, name)?),
         None => None,
     };
-    let options = robobo_lab::render::RenderOptions {
+    let options = robobo_runner::RenderOptions {
         task,
         policy: match args.policy.as_str() {
-            "random" => robobo_lab::render::Policy::Random,
-            dir => robobo_lab::render::Policy::Trained(PathBuf::from(dir)),
+            "random" => robobo_runner::Policy::Random,
+            dir => robobo_runner::Policy::Trained(PathBuf::from(dir)),
         },
         seed: args.seed,
         out: args.out,
         size: args.size,
         max_steps: args.max_steps,
     };
-    let summary = robobo_lab::render::render_episode(&options)?;
+    let summary = robobo_runner::render_episode(&options)?;
     let (value, name, unit) = summary.primary;
     println!(
         "{}: {} steps, {} frames, {}; {name} {value} {unit}",
@@ -417,7 +426,7 @@ fn absolute(path: &std::path::Path) -> anyhow::Result<PathBuf> {
 
 fn slurm(args: SlurmArgs) -> anyhow::Result<()> {
     let scenarios = Scenarios::new(&args.scenarios);
-    let path = scenarios.resolve(robobo_lab::scenarios::Kind::Grid, &args.preset)?;
+    let path = scenarios.resolve(Kind::Grid, &args.preset)?;
     let preset = grid::Preset::load(&path)?;
     let name = preset.name.clone();
     // Every file loads and every machine binds before anything is submitted.
@@ -498,7 +507,7 @@ fn slurm(args: SlurmArgs) -> anyhow::Result<()> {
 
 fn run_grid(args: GridArgs) -> anyhow::Result<()> {
     let scenarios = Scenarios::new(&args.scenarios);
-    let path = scenarios.resolve(robobo_lab::scenarios::Kind::Grid, &args.preset)?;
+    let path = scenarios.resolve(Kind::Grid, &args.preset)?;
     let preset = grid::Preset::load(&path)?;
     let out = args
         .out
@@ -510,9 +519,10 @@ fn run_grid(args: GridArgs) -> anyhow::Result<()> {
         resume: args.resume,
         overwrite: args.overwrite,
         jobs: jobs(args.jobs),
+        code: code_version(),
     };
     let validated = grid::validate(preset, &scenarios)?;
-    let outcome = robobo_lab::progress::run_grid_with_progress(&validated, &options)?;
+    let outcome = robobo_runner::run_grid_with_progress(&validated, &options)?;
     println!(
         "{} runs finished ({} now, {} kept from before); report: {}",
         outcome.results.len(),
@@ -551,8 +561,9 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
         resume: false,
         overwrite: args.overwrite,
         jobs: 1,
+        code: code_version(),
     };
-    let outcome = robobo_lab::progress::run_grid_with_progress(&validated, &options)
+    let outcome = robobo_runner::run_grid_with_progress(&validated, &options)
         .with_context(|| format!("training into {}", args.out.display()))?;
     for result in &outcome.results {
         println!("{}", grid::describe(result));

@@ -14,8 +14,8 @@ use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robobo_lab::grid::Preset;
-use robobo_lab::scenarios::Scenarios;
+use robobo_compose::Scenarios;
+use robobo_runner::Preset;
 
 /// Cases per file kind in the suite (overridden by `FUZZ_CASES`).
 const SUITE_CASES: usize = 250;
@@ -267,16 +267,15 @@ fn use_agent(path: &Path) -> Outcome {
     )
     .unwrap();
     let scenarios = Scenarios::new(scenarios_root());
-    if let Err(e) = robobo_lab::grid::validate(Preset::load(&preset).unwrap(), &scenarios) {
+    if let Err(e) = robobo_runner::validate(Preset::load(&preset).unwrap(), &scenarios) {
         return Outcome::Refused(e.to_string());
     }
     let root = scenarios_root();
     let task = robobo_sim::Task::from_path(root.join(format!("tasks/{task}.ron"))).unwrap();
     let machine = reward_fsm::Machine::from_path(root.join(format!("rewards/{machine}.ron"))).unwrap();
-    let env = robobo_lab::shaped_task::ShapedTask::new(&task, &machine, config.gamma, false).unwrap();
-    let mut dqn = env
-        .new_agent(&config, 0, "fuzz")
-        .expect("an agent that passed validation builds");
+    let env = robobo_compose::ShapedTask::new(&task, &machine, config.gamma, false).unwrap();
+    let mut dqn =
+        robobo_runner::new_agent(&env, &config, 0, "fuzz").expect("an agent that passed validation builds");
     let observation = vec![0.5f32; dqn.observation_len()];
     dqn.act_greedy(&observation).unwrap();
     Outcome::Valid
@@ -323,10 +322,10 @@ fn use_preset(path: &Path) -> Outcome {
         Err(e) => return Outcome::Refused(e.to_string()),
         Ok(preset) => preset,
     };
-    match robobo_lab::grid::validate(preset, &scenarios) {
+    match robobo_runner::validate(preset, &scenarios) {
         Err(e) => Outcome::Refused(e.to_string()),
         Ok(grid) => {
-            let runs = robobo_lab::grid::runs_of(&grid.preset);
+            let runs = robobo_runner::runs_of(&grid.preset);
             assert!(!runs.is_empty());
             Outcome::Valid
         }

@@ -6,8 +6,8 @@
 use std::fs;
 use std::path::Path;
 
-use robobo_lab::grid::{Preset, validate};
-use robobo_lab::scenarios::Scenarios;
+use robobo_compose::Scenarios;
+use robobo_runner::{Preset, validate};
 
 #[test]
 fn every_located_case_gives_its_exact_error() {
@@ -20,28 +20,14 @@ fn every_located_case_gives_its_exact_error() {
     files.sort();
     assert!(files.len() >= 11, "the corpus has only {} cases", files.len());
     let scenarios = Scenarios::new("scenarios");
-    let mut failures = Vec::new();
-    for file in &files {
+    let failures = expected_files::mismatches(&files, |file| {
         let actual = match Preset::load(file).and_then(|preset| validate(preset, &scenarios)) {
             Ok(_) => "<validated without error>".to_string(),
             Err(error) => error.to_string(),
         };
         let name = file.display();
-        let expected_path = file.with_extension("expected");
-        match fs::read_to_string(&expected_path) {
-            Ok(expected) if expected.trim_end() == actual => {}
-            Ok(expected) => failures.push(format!(
-                "{name}\n  expected: {}\n  actual:   {actual}",
-                expected.trim_end()
-            )),
-            Err(_) => {
-                fs::write(file.with_extension("actual"), format!("{actual}\n")).unwrap();
-                failures.push(format!(
-                    "{name}: no .expected file; wrote .actual to review\n  actual:   {actual}"
-                ));
-            }
-        }
-    }
+        (name.to_string(), actual)
+    });
     assert!(
         failures.is_empty(),
         "{} of {} cases differ:\n{}",

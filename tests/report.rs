@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robobo_lab::report::{
+use robobo_report::{
     Metric, OVERVIEW_TITLE_HEIGHT, PlotOptions, ReportErrorKind, ReportOptions, RunSeries,
     SUMMARY_CSV_COLUMNS, Secondary, gif_path, write_report,
 };

@@ -3,10 +3,8 @@
 //! normalisers against the reference's Monte Carlo ones, and a small run of `repro reward-machines`.
 
 use agent::{CounterfactualMdp, FiniteMdp};
-use robobo_lab::repro::office::{self, OfficeTask, OfficeWorld};
-use robobo_lab::repro::reward_machines::{
-    Method, RewardMachinesArgs, RunOutcome, Setting, run_one, run_study,
-};
+use robobo_repro::office::{self, OfficeTask, OfficeWorld};
+use robobo_repro::reward_machines::{Method, RewardMachinesArgs, RunOutcome, Setting, run_one, run_study};
 
 const UP: usize = 0;
 const RIGHT: usize = 1;
@@ -219,11 +217,11 @@ fn shaped_task_counterfactuals_are_every_phase_and_include_the_real_step() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let task = robobo_sim::Task::from_path(root.join("tasks/push_home.ron")).unwrap();
     let machine = reward_fsm::Machine::from_path(root.join("rewards/state_machine.ron")).unwrap();
-    let without_phase = robobo_lab::shaped_task::ShapedTask::new(&task, &machine, 0.99, false).unwrap();
+    let without_phase = robobo_compose::ShapedTask::new(&task, &machine, 0.99, false).unwrap();
     let error = without_phase.with_counterfactuals().err().unwrap().to_string();
     assert!(error.contains("phase_observation"), "{error}");
 
-    let mut env = robobo_lab::shaped_task::ShapedTask::new(&task, &machine, 0.99, true)
+    let mut env = robobo_compose::ShapedTask::new(&task, &machine, 0.99, true)
         .unwrap()
         .with_counterfactuals()
         .unwrap();
@@ -257,8 +255,8 @@ fn shaped_task_counterfactuals_are_every_phase_and_include_the_real_step() {
 
 #[test]
 fn the_push_home_preset_validates_and_a_tiny_crm_grid_trains() {
-    use robobo_lab::grid::{Preset, runs_of, validate};
-    use robobo_lab::scenarios::{Kind, Scenarios};
+    use robobo_compose::{Kind, Scenarios};
+    use robobo_runner::{Preset, runs_of, validate};
     let scenarios = Scenarios::new(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
     let path = scenarios
         .resolve(Kind::Grid, "reward_machines/push_home")

@@ -4,9 +4,9 @@ use std::path::{Path, PathBuf};
 
 use agent::Environment;
 use rand::{Rng, SeedableRng};
-use robobo_lab::grid::Preset;
-use robobo_lab::scenarios::{Kind, Scenarios};
-use robobo_lab::shaped_task::ShapedTask;
+use robobo_compose::ShapedTask;
+use robobo_compose::{Kind, Scenarios};
+use robobo_runner::Preset;
 
 fn scenarios() -> Scenarios {
     Scenarios::new(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios"))
@@ -95,7 +95,7 @@ fn every_grasp_machine_binds_to_the_grasp_task_and_pays_finite_rewards() {
             machine.origin(),
             machine.warnings()
         );
-        let mut mdp = robobo_lab::repro::GraspMdp::new(&task, &machine, 0.95, 0.0).unwrap();
+        let mut mdp = robobo_repro::GraspMdp::new(&task, &machine, 0.95, 0.0).unwrap();
         for episode in 0..20 {
             agent::FiniteMdp::reset(&mut mdp, episode).unwrap();
             let mut done = false;
@@ -127,8 +127,7 @@ fn every_agent_setting_and_grid_preset_loads() {
     assert!(grids.iter().any(|p| p.ends_with("quick.ron")) && grids.iter().any(|p| p.ends_with("paper.ron")));
     for path in grids {
         let preset = Preset::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        robobo_lab::grid::validate(preset, &scenarios())
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        robobo_runner::validate(preset, &scenarios()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     }
 }
 

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use agent::FiniteMdp;
-use robobo_lab::repro::{GraspMdp, Seed000Options, run_seed000};
+use robobo_repro::{GraspMdp, Seed000Options, run_seed000};
 use robobo_sim::GraspTask;
 
 fn scenarios() -> PathBuf {

@@ -222,8 +222,7 @@ fn every_seed001_machine_runs_on_both_touch_tasks_and_ends_with_the_simulator() 
             "touch_front",
             "touch_front_no_stagnation",
         ] {
-            let mut env =
-                robobo_lab::shaped_task::ShapedTask::new(&task, &machine(reward), 0.99, false).unwrap();
+            let mut env = robobo_compose::ShapedTask::new(&task, &machine(reward), 0.99, false).unwrap();
             for episode in 0..5 {
                 env.reset(episode).unwrap();
                 let mut steps = 0;
@@ -251,7 +250,7 @@ fn every_seed001_machine_runs_on_both_touch_tasks_and_ends_with_the_simulator() 
 
 #[test]
 fn the_study_gives_the_same_numbers_on_one_thread_or_two() {
-    use robobo_lab::repro::seed001::{Seed001Options, run_seed001};
+    use robobo_repro::seed001::{Seed001Options, run_seed001};
     let dir = tempfile::tempdir().unwrap();
     let run = |jobs: usize| {
         let mut options = Seed001Options {

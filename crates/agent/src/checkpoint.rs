@@ -13,10 +13,10 @@ use std::path::{Path, PathBuf};
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::architecture::Architecture;
 use crate::config::DqnConfig;
 use crate::dqn::Dqn;
 use crate::error::{Error, ErrorKind};
-use crate::network::Architecture;
 
 /// File name of the weights inside a checkpoint directory.
 pub const WEIGHTS_FILE: &str = "weights.safetensors";

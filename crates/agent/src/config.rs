@@ -225,8 +225,14 @@ impl DqnConfig {
     /// names the layer's field, e.g. `conv_layers[1].kernel` (place it in the file with
     /// [`Error::at_value_in`]).
     pub fn check_image(&self, image: (usize, usize, usize)) -> Result<(), Error> {
-        crate::network::Architecture::for_images(image, &self.conv_layers, self.lstm, &self.hidden_sizes, 1)
-            .map(|_| ())
+        crate::architecture::Architecture::for_images(
+            image,
+            &self.conv_layers,
+            self.lstm,
+            &self.hidden_sizes,
+            1,
+        )
+        .map(|_| ())
     }
 
     /// The config as pretty RON (what a checkpoint stores).

@@ -6,8 +6,8 @@ use rand::Rng;
 use crate::config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
 use crate::conv::ConvLayer;
 use crate::dqn::{Dqn, stream};
-use crate::env::{EnvStep, Environment};
 use crate::tests::{assert_fused_step_matches_candle, assert_parallel_training_is_sequential};
+use rl_env::{EnvStep, Environment};
 
 fn layer(channels: usize, kernel: usize, stride: usize) -> ConvLayer {
     ConvLayer {

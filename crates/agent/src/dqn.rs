@@ -7,13 +7,14 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::architecture::Architecture;
 use crate::config::{DqnConfig, TargetUpdate};
-use crate::env::{Counterfactuals, EnvStep, Environment};
 use crate::episode::{Controller, play_episode};
 use crate::error::{Error, ErrorKind};
 use crate::learner::Learner;
-use crate::network::{Activations, Architecture, Kernel, argmax, forward_one};
+use crate::network::{Activations, Kernel, argmax, forward_one};
 use crate::replay::{Batch, ReplayBuffer};
+use rl_env::{Counterfactuals, EnvStep, Environment};
 
 /// Random streams drawn from one seed, so that changing one use never shifts another.
 const INIT_STREAM: u64 = 0;

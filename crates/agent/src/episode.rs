@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::env::{Counterfactuals, EnvStep, Environment};
 use crate::error::Error;
+use rl_env::{Counterfactuals, EnvStep, Environment};
 
 /// Who chooses the actions of an episode, and what it learns from the steps.
 pub trait Controller {

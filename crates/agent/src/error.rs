@@ -162,6 +162,12 @@ impl From<ErrorKind> for Error {
     }
 }
 
+impl From<rl_env::ShapeError> for Error {
+    fn from(error: rl_env::ShapeError) -> Self {
+        Error::shape(error.what, error.expected, error.found)
+    }
+}
+
 impl From<candle_core::Error> for Error {
     fn from(error: candle_core::Error) -> Self {
         ErrorKind::Candle(error).into()

@@ -1130,7 +1130,7 @@ impl FusedActs {
     /// `params` at `weights[l]` and `biases[l]`), the output rows into `layers[last]`.
     pub fn forward(
         &mut self,
-        arch: &crate::network::Architecture,
+        arch: &crate::architecture::Architecture,
         params: &[f32],
         layers: &mut [Aligned],
         batch: usize,
@@ -1161,7 +1161,7 @@ impl FusedActs {
     /// writing every dense layer's weight and bias gradient into `grads`.
     pub fn backward(
         &mut self,
-        arch: &crate::network::Architecture,
+        arch: &crate::architecture::Architecture,
         params: &[f32],
         layers: &mut [Aligned],
         batch: usize,
@@ -1212,7 +1212,8 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::network::{Activations, Architecture, Kernel, backward, forward};
+    use crate::architecture::Architecture;
+    use crate::network::{Activations, Kernel, backward, forward};
 
     /// Every fused kernel this CPU can run.
     fn fused_cpus() -> Vec<FusedCpu> {

@@ -2,9 +2,10 @@
 //! global-norm clip and the Adam update, all into buffers allocated once. Checked against candle's
 //! straightforward version ([`crate::CandleReference`]) in the tests.
 
+use crate::architecture::Architecture;
 use crate::config::{DqnConfig, TargetUpdate};
 use crate::error::Error;
-use crate::network::{Activations, Architecture, Kernel, argmax, backward, forward};
+use crate::network::{Activations, Kernel, argmax, backward, forward};
 use crate::replay::Batch;
 
 /// Adam (see `Learner::adam_step`) takes a gradient smaller in magnitude as zero in its first moment.

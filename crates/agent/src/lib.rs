@@ -76,11 +76,11 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod aligned;
+mod architecture;
 mod checkpoint;
 mod config;
 mod conv;
 mod dqn;
-mod env;
 mod episode;
 mod error;
 mod fused_mlp;
@@ -102,7 +102,6 @@ pub use checkpoint::{META_FILE, WEIGHTS_FILE};
 pub use config::{Decay, DqnConfig, EpsilonSchedule, MAX_CONV_SIZE, TargetUpdate};
 pub use conv::ConvLayer;
 pub use dqn::{Dqn, EpisodeReport, Greedy, MAX_AGENT_VALUES, Mode, QScale, TrainingTimes, check_size};
-pub use env::{Counterfactuals, EnvStep, Environment};
 pub use episode::{Controller, Played, UniformRandom, play_episode};
 pub use error::{Error, ErrorKind, Location};
 pub use fused_mlp::{FmaProbeShape, dense_forward_probe, fma_probe, fma_probe_shape};
@@ -110,6 +109,7 @@ pub use network::Kernel;
 pub use qlearning::{CounterfactualMdp, EpisodeRecord, Experience, QLearner, QLearningConfig, Training};
 pub use reference::CandleReference;
 pub use replay::{Batch, ReplayBuffer, Transition};
+pub use rl_env::{Counterfactuals, EnvStep, Environment, ShapeError};
 pub use tabular::{
     Budget, Exploration, FiniteMdp, MdpStep, Policy, TabularError, TabularErrorKind, TabularModel,
     evaluate_policy, explore, policy_iteration, solve_markov_reward,

@@ -10,7 +10,7 @@
 //!   states: for a world under a reward machine, from every phase of the machine. With
 //!   [`QLearner::train_counterfactual`] every environment step updates once per [`Experience`] it hands
 //!   over instead of once for the step taken. This crate knows nothing of reward machines: the caller
-//!   composes the experiences (the root's office world does it with reward-fsm's counterfactual outcomes).
+//!   composes the experiences (robobo-repro's office world does it with reward-fsm's counterfactual outcomes).
 //!
 //! The loop is written here rather than through [`crate::play_episode`] because a finite MDP's states
 //! are indices and its rewards `f64`, not `f32` observations; it is the tabular counterpart of

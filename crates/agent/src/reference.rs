@@ -10,10 +10,10 @@
 use candle_core::{D, DType, Device, Module, Tensor, Var};
 use candle_nn::{AdamW, Conv2d, Conv2dConfig, Linear, Optimizer, ParamsAdamW};
 
+use crate::architecture::Architecture;
 use crate::config::{DqnConfig, TargetUpdate};
 use crate::dqn::Dqn;
 use crate::error::Error;
-use crate::network::Architecture;
 use crate::replay::Batch;
 
 /// The reference DQN learner on candle's tensor API.

@@ -3,14 +3,15 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::architecture::Architecture;
 use crate::config::{Decay, DqnConfig, EpsilonSchedule, TargetUpdate};
 use crate::dqn::Dqn;
-use crate::env::{Counterfactuals, EnvStep, Environment};
 use crate::error::ErrorKind;
 use crate::learner::{clip_grad_norm, huber, td_targets};
-use crate::network::{Activations, Architecture, forward, forward_one};
+use crate::network::{Activations, forward, forward_one};
 use crate::reference::CandleReference;
 use crate::replay::{Batch, ReplayBuffer, Transition};
+use rl_env::{Counterfactuals, EnvStep, Environment};
 
 pub(crate) fn close(a: f32, b: f32, tol: f32) -> bool {
     (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))

@@ -114,6 +114,14 @@ fn commit(file: AtomicWriteFile, path: &Path) -> Result<(), FileError> {
     })
 }
 
+/// Creates `dir` and its parents if missing.
+///
+/// # Errors
+/// A [`FileError`] naming `dir` when it cannot be created.
+pub fn create_dir(dir: &Path) -> Result<(), FileError> {
+    fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "create the directory", e))
+}
+
 /// Removes the temporary files that an atomic write killed before its rename left in `dir` (hidden files
 /// named `.<name>.<6 letters or digits>`, as `atomic-write-file` names them); a missing `dir` has none.
 /// Only for a directory no other process is writing into at the same time. Returns how many were removed.

@@ -6,6 +6,15 @@ use crate::expr::{SlotKind, Type};
 use crate::machine::Machine;
 use crate::spec::TerminalKind;
 
+impl Machine {
+    /// Binds the machine to an environment whose signals are named `signal_names` (in the order in which
+    /// [`BoundMachine::step`] will receive their values), with the learner's discount `gamma` for shaping.
+    /// The environment may provide more signals than the machine reads; one it lacks is an error.
+    pub fn bind<S: AsRef<str>>(&self, signal_names: &[S], gamma: f64) -> Result<BoundMachine, Error> {
+        BoundMachine::new(self.clone(), signal_names, gamma)
+    }
+}
+
 /// What one [`BoundMachine::step`] gave.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepOutcome<'a> {

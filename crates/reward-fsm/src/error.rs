@@ -2,7 +2,7 @@
 
 use std::fmt;
 
-use crate::locate::Position;
+use ron_locate::Position;
 
 /// A machine that could not be loaded, compiled or bound.
 ///

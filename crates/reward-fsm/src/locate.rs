@@ -5,12 +5,7 @@
 //! order. Every string of the machine format is a [`crate::spec::Text`], which takes a sequence number
 //! as it is read; the n-th `Text` read is the n-th string literal found by [`string_literals`].
 
-/// A 1-based line and column (columns count characters, as ron's own errors do).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Position {
-    pub(crate) line: usize,
-    pub(crate) column: usize,
-}
+pub(crate) use ron_locate::{Position, first_token, position_of};
 
 /// One string literal of the source.
 #[derive(Debug, Clone, Copy)]
@@ -30,27 +25,8 @@ pub(crate) fn string_literals(src: &str) -> Vec<Literal> {
     let mut i = 0;
     while i < bytes.len() {
         let b = bytes[i];
-        if b == b'/' && bytes.get(i + 1) == Some(&b'/') {
-            while i < bytes.len() && bytes[i] != b'\n' {
-                i += 1;
-            }
-        } else if b == b'/' && bytes.get(i + 1) == Some(&b'*') {
-            // RON block comments nest.
-            let mut depth = 0usize;
-            while i < bytes.len() {
-                if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
-                    depth += 1;
-                    i += 2;
-                } else if bytes[i] == b'*' && bytes.get(i + 1) == Some(&b'/') {
-                    depth -= 1;
-                    i += 2;
-                    if depth == 0 {
-                        break;
-                    }
-                } else {
-                    i += 1;
-                }
-            }
+        if let Some(after) = ron_locate::skip_comment(bytes, i) {
+            i = after;
         } else if b == b'"' {
             literals.push(Literal {
                 start: i,
@@ -118,19 +94,6 @@ fn skip_raw(bytes: &[u8], mut i: usize, hashes: usize) -> usize {
     i
 }
 
-/// Line and column of byte offset `offset` of `src` (clamped to the end).
-pub(crate) fn position_of(src: &str, offset: usize) -> Position {
-    let mut offset = offset.min(src.len());
-    while !src.is_char_boundary(offset) {
-        offset -= 1;
-    }
-    let before = &src[..offset];
-    let line = 1 + before.bytes().filter(|&b| b == b'\n').count();
-    let line_start = before.rfind('\n').map_or(0, |n| n + 1);
-    let column = 1 + before[line_start..].chars().count();
-    Position { line, column }
-}
-
 impl Literal {
     /// Where the literal starts.
     pub(crate) fn position(&self, src: &str) -> Position {
@@ -169,40 +132,6 @@ impl Literal {
         }
         position_of(src, self.content + rest.len())
     }
-}
-
-/// Where the first thing that is not whitespace or a comment is (the start of the top-level value).
-pub(crate) fn first_token(src: &str) -> Position {
-    let bytes = src.as_bytes();
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i].is_ascii_whitespace() {
-            i += 1;
-        } else if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'/') {
-            while i < bytes.len() && bytes[i] != b'\n' {
-                i += 1;
-            }
-        } else if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
-            let mut depth = 0usize;
-            while i < bytes.len() {
-                if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
-                    depth += 1;
-                    i += 2;
-                } else if bytes[i] == b'*' && bytes.get(i + 1) == Some(&b'/') {
-                    depth -= 1;
-                    i += 2;
-                    if depth == 0 {
-                        break;
-                    }
-                } else {
-                    i += 1;
-                }
-            }
-        } else {
-            break;
-        }
-    }
-    position_of(src, i)
 }
 
 /// The text of a machine file read as bytes: plain UTF-8, without a byte-order mark. Anything else is an

@@ -6,7 +6,6 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::bound::BoundMachine;
 use crate::compile::{self, Definition, Locator, RuleKind};
 use crate::error::{Error, ErrorKind, Warning};
 use crate::reference::ImportOptions;
@@ -214,13 +213,6 @@ impl Machine {
     /// Whether some phase has a potential (potential-based shaping is on).
     pub fn has_shaping(&self) -> bool {
         self.def.shaping
-    }
-
-    /// Binds the machine to an environment whose signals are named `signal_names` (in the order in which
-    /// [`BoundMachine::step`] will receive their values), with the learner's discount `gamma` for shaping.
-    /// The environment may provide more signals than the machine reads; one it lacks is an error.
-    pub fn bind<S: AsRef<str>>(&self, signal_names: &[S], gamma: f64) -> Result<BoundMachine, Error> {
-        BoundMachine::new(self.clone(), signal_names, gamma)
     }
 
     /// One line: name, counts, shaping and warnings, as `robobo-lab check` prints it.

@@ -1,12 +1,11 @@
-//! The one module of the binding that uses the root package's Rust API (`robobo_lab`): the scenario lookup
-//! (`robobo_lab::scenarios`) and the composition of a task with a reward machine
-//! (`robobo_lab::shaped_task::ShapedTask`). Everything else in the binding sees only [`Composed`] and the
-//! functions here, so a change of the root's API is adapted here alone.
+//! The one module of the binding that uses the composition's Rust API (`robobo_compose`): the scenario
+//! lookup (`Scenarios`) and the composition of a task with a reward machine (`ShapedTask`). Everything
+//! else in the binding sees only [`Composed`] and the functions here, so a change of that API is adapted
+//! here alone.
 
-use agent::Environment;
 use reward_fsm::{BoundMachine, Machine};
-use robobo_lab::scenarios::{Kind, Scenarios};
-use robobo_lab::shaped_task::ShapedTask;
+use rl_env::Environment;
+use robobo_compose::{Kind, Scenarios, ShapedTask};
 use robobo_sim::{Env, Task};
 
 /// Why composing or stepping failed, split by the Python exception it becomes.
@@ -19,9 +18,11 @@ pub enum Failure {
 }
 
 impl Failure {
-    fn of(error: robobo_lab::Error) -> Failure {
+    fn of(error: robobo_compose::Error) -> Failure {
         match error {
-            robobo_lab::Error::Machine { .. } => Failure::Machine(error.to_string()),
+            robobo_compose::Error::Machine { .. } => Failure::Machine(error.to_string()),
+            // A step's machine error reads as the machine's own message, as a bind error does.
+            robobo_compose::Error::MachineStep(step) => Failure::Machine(step.to_string()),
             other => Failure::Invalid(other.to_string()),
         }
     }
@@ -80,7 +81,7 @@ pub struct Step {
     pub truncated: bool,
 }
 
-/// A task with a bound reward machine, composed by the root's `ShapedTask`.
+/// A task with a bound reward machine, composed by `robobo_compose::ShapedTask`.
 pub struct Composed {
     inner: ShapedTask,
     /// Each term's reward of the last step (the change of the machine's per-episode term sums).
@@ -108,10 +109,7 @@ impl Composed {
     pub fn step(&mut self, action: usize) -> Result<Step, Failure> {
         self.last_terms
             .copy_from_slice(&self.inner.machine().episode_stats().term_sums);
-        let step = self.inner.step(action).map_err(|e| match e {
-            robobo_lab::shaped_task::ShapedTaskError::Machine(m) => Failure::Machine(m.to_string()),
-            other => Failure::Invalid(other.to_string()),
-        })?;
+        let step = self.inner.step(action).map_err(Failure::of)?;
         let sums = &self.inner.machine().episode_stats().term_sums;
         for (last, sum) in self.last_terms.iter_mut().zip(sums) {
             *last = sum - *last;

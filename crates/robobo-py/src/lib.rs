@@ -1,5 +1,5 @@
 //! robobo-lab from Python: the native module `robobo_lab._native` behind the pure-Python package
-//! `robobo_lab` (python/robobo_lab). It exposes a task composed with a reward machine (the root package's
+//! `robobo_lab` (python/robobo_lab). It exposes a task composed with a reward machine (robobo-compose's
 //! composition, through [`compose`]), a vector of them stepped on a thread pool with the GIL released, and
 //! reward-fsm's machines on their own, for any environment, and the course's simulated Robobo on robobo-sim
 //! ([`robobo`]). The Gymnasium classes are the Python layer's.

@@ -73,6 +73,7 @@ mod error;
 mod geometry;
 mod grasp;
 mod kind;
+mod metrics;
 mod placement;
 mod render;
 mod robot;
@@ -80,16 +81,18 @@ mod sensors;
 mod signals;
 mod task;
 mod vec_env;
+mod wall;
 mod world;
 
 pub use check::{CheckReport, check_env};
 pub use coverage::{COVERAGE_CELL, Coverage};
-pub use env::{Env, EpisodeMetrics, StepResult};
+pub use env::{Env, StepResult};
 pub use error::{ErrorKind, SimError};
 pub use grasp::{
     GRASP_SIGNAL_NAMES, GraspEnv, GraspOutcome, GraspStage, GraspStep, GraspTask, MAX_GRASP_LEVELS,
     MAX_GRASP_VALUE, MAX_TOUCH_BUCKETS,
 };
+pub use metrics::EpisodeMetrics;
 pub use render::{GifRecorder, render_camera, render_frame, render_top_down, save_png};
 pub use robot::{IR_SENSORS, IrPose, ir_intensity, wheel_kinematics};
 pub use sensors::{CameraFeatures, CameraImage, Material};

@@ -3,7 +3,7 @@
 //! validation to check that what a task asks for fits.
 
 use crate::geometry::Vec2;
-use crate::task::WallSpec;
+use crate::wall::WallSpec;
 
 /// Side of a placement cell for obstacles and food (m).
 pub(crate) const CELL: f64 = 0.25;

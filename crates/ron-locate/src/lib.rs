@@ -4,9 +4,9 @@
 //! syntax errors. A loader that finds a bad value after deserializing knows the value's field path
 //! (`camera.width`, `epsilon.decay.steps`, `conv_layers[1].stride`, `episodes."collect"`); this crate
 //! finds that path's key and value in the source text. It is the one locator of the task, agent and
-//! preset loaders (robobo-sim, agent and the runner), which otherwise share nothing; reward-fsm keeps its
-//! own, which maps string literals by their order. Dependency-free, so the three libraries still do not
-//! depend on each other.
+//! preset loaders (robobo-sim, agent and the runner), which otherwise share nothing; reward-fsm, which maps
+//! string literals by their order, skips comments with its [`skip_comment`]. Dependency-free, so the
+//! three libraries still do not depend on each other.
 //!
 //! ```
 //! use ron_locate::{Position, key, value};
@@ -216,17 +216,19 @@ fn skip_string(bytes: &[u8], mut i: usize) -> usize {
     i
 }
 
-/// The first offset at or after `i` that is neither whitespace nor inside a comment (RON's block
-/// comments nest).
-fn skip_trivia(bytes: &[u8], mut i: usize) -> usize {
-    while i < bytes.len() {
-        if bytes[i].is_ascii_whitespace() {
-            i += 1;
-        } else if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'/') {
+/// The offset just after the comment that starts at offset `i` of `bytes`: a `//` comment runs to its
+/// line's end (the newline is not part of it), a `/* */` comment to its matching close (RON's block
+/// comments nest; an unclosed one to the end). `None` when no comment starts at `i`. The one comment
+/// skipper of the workspace's RON readers.
+pub fn skip_comment(bytes: &[u8], mut i: usize) -> Option<usize> {
+    match (bytes.get(i), bytes.get(i + 1)) {
+        (Some(b'/'), Some(b'/')) => {
             while i < bytes.len() && bytes[i] != b'\n' {
                 i += 1;
             }
-        } else if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
+            Some(i)
+        }
+        (Some(b'/'), Some(b'*')) => {
             let mut depth = 0usize;
             while i < bytes.len() {
                 if bytes[i] == b'/' && bytes.get(i + 1) == Some(&b'*') {
@@ -242,6 +244,19 @@ fn skip_trivia(bytes: &[u8], mut i: usize) -> usize {
                     i += 1;
                 }
             }
+            Some(i)
+        }
+        _ => None,
+    }
+}
+
+/// The first offset at or after `i` that is neither whitespace nor inside a comment ([`skip_comment`]).
+pub fn skip_trivia(bytes: &[u8], mut i: usize) -> usize {
+    while i < bytes.len() {
+        if bytes[i].is_ascii_whitespace() {
+            i += 1;
+        } else if let Some(after) = skip_comment(bytes, i) {
+            i = after;
         } else {
             break;
         }

@@ -644,8 +644,7 @@ fn every_malformed_txt_file_gives_its_exact_error() {
         .collect();
     files.sort();
     assert!(files.len() >= 20, "the corpus has only {} files", files.len());
-    let mut failures = Vec::new();
-    for file in &files {
+    let failures = expected_files::mismatches(&files, |file| {
         let name = file.file_name().unwrap().to_string_lossy().to_string();
         let bytes = fs::read(file).unwrap();
         let origin = format!("malformed_txt/{name}");
@@ -660,21 +659,8 @@ fn every_malformed_txt_file_gives_its_exact_error() {
                 Err(error) => error.to_string().replace(&file.display().to_string(), &origin),
             },
         };
-        let expected_path = file.with_extension("expected");
-        match fs::read_to_string(&expected_path) {
-            Ok(expected) if expected.trim_end() == actual => {}
-            Ok(expected) => failures.push(format!(
-                "{name}\n  expected: {}\n  actual:   {actual}",
-                expected.trim_end()
-            )),
-            Err(_) => {
-                fs::write(file.with_extension("actual"), format!("{actual}\n")).unwrap();
-                failures.push(format!(
-                    "{name}: no .expected file; wrote .actual to review\n  actual:   {actual}"
-                ));
-            }
-        }
-    }
+        (name.to_string(), actual)
+    });
     assert!(
         failures.is_empty(),
         "{} of {} differ:\n{}",

@@ -1,7 +1,7 @@
 //! Obstacle avoidance: drive far without touching a wall or obstacle.
 
 use super::{Rules, StepFacts};
-use crate::env::EpisodeMetrics;
+use crate::metrics::EpisodeMetrics;
 
 /// Never terminates (only the time limit truncates); the metric is the distance without collision.
 pub(crate) struct Avoid;

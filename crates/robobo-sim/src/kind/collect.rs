@@ -1,7 +1,7 @@
 //! Foraging: collect the green food blocks.
 
 use super::{Rules, StepFacts};
-use crate::env::EpisodeMetrics;
+use crate::metrics::EpisodeMetrics;
 use crate::task::Task;
 
 /// Terminates when all food is collected; the metric is the food collected.

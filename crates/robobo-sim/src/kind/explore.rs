@@ -6,7 +6,7 @@
 //! cannot raise past the circle's cells. The distance without collision is its secondary metric.
 
 use super::{Rules, StepFacts};
-use crate::env::EpisodeMetrics;
+use crate::metrics::EpisodeMetrics;
 
 /// Never terminates (only the time limit truncates); the metric is the cells visited without contact.
 pub(crate) struct Explore;

@@ -14,7 +14,7 @@ mod touch;
 
 use serde::Deserialize;
 
-use crate::env::EpisodeMetrics;
+use crate::metrics::EpisodeMetrics;
 use crate::task::Task;
 use crate::world::BlockContact;
 

@@ -1,7 +1,7 @@
 //! Take it home: push the red block into the green target area.
 
 use super::{Rules, StepFacts};
-use crate::env::EpisodeMetrics;
+use crate::metrics::EpisodeMetrics;
 use crate::task::Task;
 
 /// Terminates when the block is delivered; the metric is delivered (0 or 1).

@@ -1,7 +1,7 @@
 //! Seed 001's touch tasks: touch the red block, with any part or with the front only.
 
 use super::{Rules, StepFacts};
-use crate::env::EpisodeMetrics;
+use crate::metrics::EpisodeMetrics;
 use crate::task::Task;
 use crate::world::BlockContact;
 
