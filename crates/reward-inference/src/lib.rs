@@ -1,0 +1,87 @@
+//! Passive inference of a minimal reward machine from labelled episodes.
+//!
+//! A reward machine here is a Mealy machine over label sets: in each state, the set of labels
+//! (propositions) true on a step decides the reward paid, whether the episode ends, and the next state.
+//! [`infer`] takes episodes, each a sequence of [`Step`]s (the labels that held, the reward, whether the
+//! task ended the episode there), and returns the machine with the fewest states that, traced from its
+//! initial state over every episode, pays every step's reward and ends exactly on the terminated steps
+//! (Xu et al., "Joint Inference of Reward Machines and Policies for Reinforcement Learning", ICAPS 2020).
+//!
+//! - **Input**: [`Episode`]s of [`Step`]s, and the ordered list of label names (the machine's signals).
+//!   Rewards within [`InferenceOptions::reward_tolerance`] are one output symbol.
+//! - **Search**: the number of states grows from 1 until a SAT encoding (batsat, a pure-Rust CDCL
+//!   solver) is satisfiable: transition and output variables per state and label set that occurs, and
+//!   a state per node of the episodes' prefix tree, with the states numbered by their first visit in
+//!   breadth-first order so that no candidate is searched twice. [`InferenceOptions`] bounds the
+//!   states, the time and the solver's conflicts.
+//! - **Output**: [`Inferred`]: a [`reward_fsm::Machine`] to bind and step, its RON
+//!   ([`Inferred::to_ron`]) and, where the format can say it, the reference's text format of reward
+//!   machines ([`Inferred::to_reference_text`]), for `.ron` and `.txt` files.
+//! - **Errors**: one [`Error`] type: episodes that contradict each other (named by both indices and
+//!   the step), a label not in the list, an empty input, a state bound or a time or conflict limit
+//!   reached (with the largest size tried).
+//!
+//! Transitions are on exact label sets: a state's transition on {a} is taken when a holds and every
+//! other label does not. A label set never read in a state stays in it, paying the reward of the
+//! state's other self-loops when they all pay the same, else 0.
+//!
+//! # Example: "a, then b, pays 1"
+//!
+//! ```
+//! use reward_inference::{Episode, InferenceOptions, Step, infer};
+//!
+//! let labels = ["a", "b"];
+//! let (a, b, none): (&[&str], &[&str], &[&str]) = (&["a"], &["b"], &[]);
+//! let episodes: Vec<Episode> = [
+//!     // b after a pays 1 and ends the episode...
+//!     vec![Step::new(a, 0.0), Step::terminating(b, 1.0)],
+//!     vec![Step::new(b, 0.0), Step::new(a, 0.0), Step::terminating(b, 1.0)],
+//!     vec![Step::new(none, 0.0), Step::new(a, 0.0), Step::new(none, 0.0), Step::terminating(b, 1.0)],
+//!     vec![Step::new(a, 0.0), Step::new(a, 0.0), Step::terminating(b, 1.0)],
+//!     // ...and pays nothing before a (recordings that stopped).
+//!     vec![Step::new(b, 0.0), Step::new(b, 0.0), Step::new(none, 0.0)],
+//!     vec![Step::new(none, 0.0), Step::new(b, 0.0)],
+//! ]
+//! .into_iter()
+//! .map(Episode::new)
+//! .collect();
+//! let inferred = infer(&episodes, &labels, &InferenceOptions::default())?;
+//! assert_eq!(inferred.states(), 2);
+//! assert_eq!(inferred.attempts().len(), 2); // 1 state is unsatisfiable, 2 are enough
+//!
+//! // Traced with reward-fsm over an episode it was not given (a label's signal is 1.0 when it holds).
+//! let mut bound = inferred.machine().bind(&labels, 0.99)?;
+//! let mut outcomes = Vec::new();
+//! for signals in [[0.0, 1.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]] {
+//!     let step = bound.step(&signals)?;
+//!     outcomes.push((step.reward, step.terminated()));
+//! }
+//! assert_eq!(outcomes, [(0.0, false), (0.0, false), (0.0, false), (1.0, true)]);
+//!
+//! // The reference's text format: states 0 and 1, terminal state 2; each self-loop covers every label
+//! // set that does not leave the state, including {a, b}, which no episode shows.
+//! assert_eq!(
+//!     inferred.to_reference_text()?,
+//!     "0 # initial state\n[2] # terminal state\n\
+//!      (0,1,'a&!b',ConstantRewardFunction(0.0))\n\
+//!      (0,0,'!a|a&b',ConstantRewardFunction(0.0))\n\
+//!      (1,2,'!a&b',ConstantRewardFunction(1.0))\n\
+//!      (1,1,'!a&!b|a',ConstantRewardFunction(0.0))\n"
+//! );
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+mod encode;
+mod episode;
+mod error;
+mod infer;
+mod machine;
+mod options;
+mod sample;
+
+pub use encode::Attempt;
+pub use episode::{Episode, Step};
+pub use error::Error;
+pub use infer::{Inferred, infer};
+pub use options::InferenceOptions;

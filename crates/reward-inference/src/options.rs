@@ -1,0 +1,41 @@
+//! How inference searches.
+
+use std::time::Duration;
+
+/// How [`crate::infer`] searches, with documented defaults; use as
+/// `InferenceOptions { max_states: 4, ..Default::default() }`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InferenceOptions {
+    /// The largest number of states tried (at least 1). Sizes are tried from 1 up; when even this
+    /// size is unsatisfiable the result is [`crate::Error::StateBound`]. Default 10.
+    pub max_states: usize,
+    /// Two rewards are the same output symbol when `|a - b| <= reward_tolerance * max(1, |a|, |b|)`
+    /// (absolute below 1 in magnitude, relative above). Rewards are grouped in increasing order: a group
+    /// starts at its smallest reward, takes every larger reward within the tolerance of it, and the
+    /// machine pays that smallest reward for the whole group. Finite and non-negative; 0 asks for
+    /// exact equality. Default 1e-9.
+    pub reward_tolerance: f64,
+    /// Wall-clock time for the whole search (building the encodings and solving), or `None` for no
+    /// limit. When it runs out the result is [`crate::Error::TimeLimit`]. Default `None`.
+    pub time_limit: Option<Duration>,
+    /// Solver conflicts over all the sizes tried, or `None` for no limit: a budget that, unlike time,
+    /// does not depend on the machine's speed. When it runs out the result is
+    /// [`crate::Error::ConflictLimit`]. Default `None`.
+    pub conflict_limit: Option<u64>,
+    /// Breaks the symmetry between state numberings: states are numbered in the order in which the
+    /// episodes' prefix tree, read breadth first, first visits them, so each machine has one encoding.
+    /// It makes proving a size unsatisfiable much faster and never changes the size found. Default true.
+    pub symmetry_breaking: bool,
+}
+
+impl Default for InferenceOptions {
+    fn default() -> Self {
+        InferenceOptions {
+            max_states: 10,
+            reward_tolerance: 1e-9,
+            time_limit: None,
+            conflict_limit: None,
+            symmetry_breaking: true,
+        }
+    }
+}

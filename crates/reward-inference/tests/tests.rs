@@ -1,0 +1,1 @@
+//! The reward-inference integration tests, in one binary.
