@@ -98,16 +98,13 @@ pub enum Error {
         second_terminated: bool,
     },
     /// Every size up to the bound was tried and none explains the episodes.
-    #[error(
-        "no machine of at most {max_states} states explains the episodes (every size from 1 to {max_states} \
-         is unsatisfiable); raise the state bound"
-    )]
+    #[error("{}", bound_message(*max_states))]
     StateBound {
         /// The bound, the largest size tried.
         max_states: usize,
     },
     /// The time limit ran out while a size was being tried.
-    #[error("the time limit of {} ran out while trying {tried} states{}", seconds(*limit), proven(*tried))]
+    #[error("the time limit of {} ran out while trying {}{}", seconds(*limit), states(*tried), proven(*tried))]
     TimeLimit {
         /// The limit.
         limit: Duration,
@@ -116,7 +113,7 @@ pub enum Error {
         tried: usize,
     },
     /// The conflict limit ran out while a size was being tried.
-    #[error("the limit of {limit} solver conflicts ran out while trying {tried} states{}", proven(*tried))]
+    #[error("the limit of {limit} solver conflicts ran out while trying {}{}", states(*tried), proven(*tried))]
     ConflictLimit {
         /// The limit, over all the sizes tried.
         limit: u64,
@@ -159,6 +156,26 @@ fn quoted(labels: &[String]) -> String {
     }
     let quoted: Vec<String> = labels.iter().map(|l| format!("\"{l}\"")).collect();
     quoted.join(", ")
+}
+
+fn states(n: usize) -> String {
+    if n == 1 {
+        "1 state".to_string()
+    } else {
+        format!("{n} states")
+    }
+}
+
+fn bound_message(max: usize) -> String {
+    let sizes = if max == 1 {
+        "1 state is unsatisfiable".to_string()
+    } else {
+        format!("every size from 1 to {max} is unsatisfiable")
+    };
+    format!(
+        "no machine of at most {} explains the episodes ({sizes}); raise the state bound",
+        states(max)
+    )
 }
 
 fn seconds(limit: Duration) -> String {

@@ -335,23 +335,24 @@ impl Table {
         let mut any_end = false;
         for p in 0..n {
             let groups = self.groups(p);
-            let two = |what: String, a: f64, b: f64| Error::NotReferenceFormat {
+            let two = |what: String, a: f64, b: f64, why: &str| Error::NotReferenceFormat {
                 reason: format!(
-                    "{what} with two rewards, {} and {} (the reference keeps one reward per pair of states)",
+                    "{what} with two rewards, {} and {} (the reference keeps one reward per pair of states{why})",
                     number(a),
                     number(b)
                 ),
             };
             if let [(a, _), (b, _), ..] = groups.stay.as_slice() {
-                return Err(two(format!("state {p} stays on label sets"), *a, *b));
+                return Err(two(format!("state {p} stays in itself"), *a, *b, ""));
             }
             for (i, (q, a, _)) in groups.moves.iter().enumerate() {
                 if let Some((_, b, _)) = groups.moves[i + 1..].iter().find(|(q2, _, _)| q2 == q) {
-                    return Err(two(format!("state {p} moves to state {q} on label sets"), *a, *b));
+                    return Err(two(format!("state {p} moves to state {q}"), *a, *b, ""));
                 }
             }
             if let [(a, _), (b, _), ..] = groups.ends.as_slice() {
-                return Err(two(format!("state {p} ends the episode on label sets"), *a, *b));
+                let why = ", and a state's transitions into terminal states are one pair";
+                return Err(two(format!("state {p} ends the episode"), *a, *b, why));
             }
             for (q, r, masks) in &groups.moves {
                 lines.push(format!(

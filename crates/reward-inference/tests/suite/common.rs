@@ -1,0 +1,184 @@
+//! Helpers shared by the tests: a plain Mealy machine over label-set masks (the generators), random
+//! episodes, and tracing a reward-fsm machine over an episode.
+
+use reward_fsm::Machine;
+use reward_inference::{Episode, Step};
+
+/// splitmix64: a tiny seeded generator, so that every test's data is reproducible.
+#[derive(Debug, Clone)]
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in 0..n.
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+
+    /// True with probability `p`.
+    pub fn chance(&mut self, p: f64) -> bool {
+        ((self.next() >> 11) as f64 / (1u64 << 53) as f64) < p
+    }
+}
+
+/// What a generator does on one label set in one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Entry {
+    pub target: usize,
+    pub reward: f64,
+    pub terminated: bool,
+}
+
+/// A Mealy machine over label sets: `table[p][mask]`, state 0 initial; every label set has an entry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mealy {
+    pub labels: Vec<String>,
+    pub table: Vec<Vec<Entry>>,
+}
+
+impl Mealy {
+    pub fn states(&self) -> usize {
+        self.table.len()
+    }
+
+    pub fn label_sets(&self) -> usize {
+        1 << self.labels.len()
+    }
+
+    /// A random machine: targets uniform, rewards from `rewards`, each entry terminal with
+    /// probability `p_end`.
+    pub fn random(rng: &mut Rng, states: usize, labels: usize, rewards: &[f64], p_end: f64) -> Mealy {
+        let table = (0..states)
+            .map(|_| {
+                (0..1usize << labels)
+                    .map(|_| Entry {
+                        target: rng.below(states),
+                        reward: rewards[rng.below(rewards.len())],
+                        terminated: rng.chance(p_end),
+                    })
+                    .collect()
+            })
+            .collect();
+        Mealy {
+            labels: (0..labels)
+                .map(|i| ((b'a' + i as u8) as char).to_string())
+                .collect(),
+            table,
+        }
+    }
+
+    /// The episode the machine gives on these label sets: cut at its first terminal step.
+    pub fn episode(&self, masks: &[usize]) -> Episode {
+        let mut state = 0;
+        let mut steps = Vec::new();
+        for &mask in masks {
+            let e = self.table[state][mask];
+            steps.push(Step {
+                labels: self.names(mask),
+                reward: e.reward,
+                terminated: e.terminated,
+            });
+            if e.terminated {
+                break;
+            }
+            state = e.target;
+        }
+        Episode::new(steps)
+    }
+
+    /// `count` episodes of random label sets, each of a random length in `1..=max_len`.
+    pub fn episodes(&self, rng: &mut Rng, count: usize, max_len: usize) -> Vec<Episode> {
+        (0..count)
+            .map(|_| {
+                let len = 1 + rng.below(max_len);
+                let masks: Vec<usize> = (0..len).map(|_| rng.below(self.label_sets())).collect();
+                self.episode(&masks)
+            })
+            .collect()
+    }
+
+    pub fn names(&self, mask: usize) -> Vec<String> {
+        (0..self.labels.len())
+            .filter(|i| mask & (1 << i) != 0)
+            .map(|i| self.labels[i].clone())
+            .collect()
+    }
+
+    /// The number of states of the machine's minimal form: its states reachable from 0 (through steps
+    /// that do not end the episode), merged when no sequence of label sets tells them apart.
+    pub fn minimal_states(&self) -> usize {
+        let mut reachable = vec![false; self.states()];
+        let mut stack = vec![0];
+        reachable[0] = true;
+        while let Some(p) = stack.pop() {
+            for e in &self.table[p] {
+                if !e.terminated && !reachable[e.target] {
+                    reachable[e.target] = true;
+                    stack.push(e.target);
+                }
+            }
+        }
+        // Partition refinement: a state's signature is its outputs and its successors' classes.
+        let mut class = vec![0usize; self.states()];
+        let mut count = 0;
+        loop {
+            let mut signatures: Vec<Vec<(u64, bool, usize)>> = Vec::new();
+            let mut next = vec![usize::MAX; self.states()];
+            for p in (0..self.states()).filter(|&p| reachable[p]) {
+                let signature: Vec<(u64, bool, usize)> = self.table[p]
+                    .iter()
+                    .map(|e| {
+                        let successor = if e.terminated { usize::MAX } else { class[e.target] };
+                        (e.reward.to_bits(), e.terminated, successor)
+                    })
+                    .collect();
+                next[p] = match signatures.iter().position(|s| *s == signature) {
+                    Some(i) => i,
+                    None => {
+                        signatures.push(signature);
+                        signatures.len() - 1
+                    }
+                };
+            }
+            if signatures.len() == count {
+                return count;
+            }
+            count = signatures.len();
+            class = next;
+        }
+    }
+}
+
+/// Steps the machine over the episode with reward-fsm (`labels` in the order the machine was bound to):
+/// every step's reward and whether it terminated.
+pub fn trace(machine: &Machine, labels: &[String], episode: &Episode) -> Vec<(f64, bool)> {
+    let mut bound = machine.bind(labels, 0.99).unwrap();
+    bound.reset();
+    episode
+        .steps
+        .iter()
+        .map(|step| {
+            let values: Vec<f64> = labels
+                .iter()
+                .map(|l| if step.labels.contains(l) { 1.0 } else { 0.0 })
+                .collect();
+            // A step after the machine ended the episode fails: NaN marks it (equal to no reward).
+            match bound.step(&values) {
+                Ok(outcome) => (outcome.reward, outcome.terminated()),
+                Err(_) => (f64::NAN, true),
+            }
+        })
+        .collect()
+}
+
+/// The episode's own rewards and terminations.
+pub fn recorded(episode: &Episode) -> Vec<(f64, bool)> {
+    episode.steps.iter().map(|s| (s.reward, s.terminated)).collect()
+}
