@@ -25,12 +25,46 @@ pub(crate) struct Table {
 /// A formula in disjunctive normal form: conjunctions of (label index, holds) literals.
 type Dnf = Vec<Vec<(usize, bool)>>;
 
-/// Every label set's conjunction of literals, for these masks.
+/// The halves of a set of label sets on label i (without it, with it), label i's bit cleared, sorted.
+fn halves(set: &[u64], i: usize) -> (Vec<u64>, Vec<u64>) {
+    let half = |holds: bool| {
+        let mut part: Vec<u64> = set
+            .iter()
+            .filter(|&&m| (m & (1 << i) != 0) == holds)
+            .map(|&m| m & !(1 << i))
+            .collect();
+        part.sort_unstable();
+        part
+    };
+    (half(false), half(true))
+}
+
+/// A formula true exactly on the label sets in `masks` (distinct), by splitting on one label at a
+/// time: a branch that holds every completion of its literals is one conjunction, and a label on
+/// which the branch does not depend is not split on.
 fn minterms(masks: &[u64], labels: usize) -> Dnf {
-    masks
-        .iter()
-        .map(|&m| (0..labels).map(|i| (i, m & (1 << i) != 0)).collect())
-        .collect()
+    fn split(set: &[u64], i: usize, labels: usize, prefix: &mut Vec<(usize, bool)>, out: &mut Dnf) {
+        if set.is_empty() {
+            return;
+        }
+        if set.len() as u128 == 1u128 << (labels - i) {
+            out.push(prefix.clone());
+            return;
+        }
+        let (without, with) = halves(set, i);
+        if without == with {
+            split(&without, i + 1, labels, prefix, out);
+            return;
+        }
+        for (holds, part) in [(false, without), (true, with)] {
+            prefix.push((i, holds));
+            split(&part, i + 1, labels, prefix, out);
+            prefix.pop();
+        }
+    }
+    let mut out = Vec::new();
+    split(masks, 0, labels, &mut Vec::new(), &mut out);
+    out
 }
 
 /// A formula true exactly on the label sets not in `excluded`, by splitting on one label at a time
@@ -45,17 +79,7 @@ fn complement(excluded: &[u64], labels: usize) -> Dnf {
         if i == labels {
             return; // the prefix is exactly an excluded label set
         }
-        // Each half with label i's bit cleared, sorted, so that equal halves compare equal.
-        let half = |holds: bool| {
-            let mut part: Vec<u64> = set
-                .iter()
-                .filter(|&&m| (m & (1 << i) != 0) == holds)
-                .map(|&m| m & !(1 << i))
-                .collect();
-            part.sort_unstable();
-            part
-        };
-        let (without, with) = (half(false), half(true));
+        let (without, with) = halves(set, i);
         if without == with {
             split(&without, i + 1, labels, prefix, out);
             return;
@@ -423,15 +447,41 @@ mod tests {
     }
 
     #[test]
+    fn the_cover_holds_exactly_on_its_sets() {
+        for labels in 0..5usize {
+            let all = 1u64 << labels;
+            let step = if labels == 4 { 97 } else { 1 };
+            let mut family = 0u64;
+            while family < (1u64 << all) {
+                let sets: Vec<u64> = (0..all).filter(|m| family & (1 << m) != 0).collect();
+                let dnf = minterms(&sets, labels);
+                for mask in 0..all {
+                    let holds = dnf
+                        .iter()
+                        .any(|c| c.iter().all(|&(i, v)| (mask & (1 << i) != 0) == v));
+                    assert_eq!(holds, sets.contains(&mask), "{labels} labels, {sets:?}, {mask}");
+                }
+                family += step;
+            }
+        }
+    }
+
+    #[test]
     fn formulas_are_written_in_both_syntaxes() {
         let labels = vec!["a".to_string(), "b".to_string()];
         let dnf = minterms(&[0b01, 0b10], 2);
-        assert_eq!(expr(&dnf, &labels), "(a && !b) || (!a && b)");
-        assert_eq!(reference_formula(&dnf, &labels), "a&!b|!a&b");
+        assert_eq!(expr(&dnf, &labels), "(!a && b) || (a && !b)");
+        assert_eq!(reference_formula(&dnf, &labels), "!a&b|a&!b");
         assert_eq!(expr(&complement(&[], 2), &labels), "true");
         assert_eq!(reference_formula(&complement(&[], 2), &labels), "True");
         assert_eq!(expr(&complement(&[0, 1, 2, 3], 2), &labels), "false");
         assert_eq!(expr(&complement(&[0b00, 0b01], 2), &labels), "b");
+        assert_eq!(expr(&minterms(&[0b00, 0b01], 2), &labels), "!b");
+        assert_eq!(expr(&minterms(&[0b00, 0b01, 0b10, 0b11], 2), &labels), "true");
+        assert_eq!(
+            reference_formula(&minterms(&[0b01, 0b11, 0b10], 2), &labels),
+            "!a&b|a"
+        );
         assert_eq!(number(1.0), "1.0");
         assert_eq!(number(-0.1), "-0.1");
     }
