@@ -4,5 +4,11 @@
 mod common;
 #[path = "suite/consistency.rs"]
 mod consistency;
+#[path = "suite/errors.rs"]
+mod errors;
+#[path = "suite/formats.rs"]
+mod formats;
 #[path = "suite/minimality.rs"]
 mod minimality;
+#[path = "suite/recovery.rs"]
+mod recovery;
