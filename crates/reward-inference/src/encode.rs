@@ -57,6 +57,9 @@ struct Budget {
     conflicts: u64,
     /// `stop` is called very often; the clock is read on every 64th call.
     calls: Cell<u32>,
+    /// Once the deadline has passed, `stop` says so on every call: the solver asks again between
+    /// restarts and goes on searching if told no.
+    expired: Cell<bool>,
 }
 
 impl Callbacks for Budget {
@@ -70,9 +73,15 @@ impl Callbacks for Budget {
         if self.conflicts_left.is_some_and(|left| self.conflicts >= left) {
             return true;
         }
+        if self.expired.get() {
+            return true;
+        }
         let calls = self.calls.get().wrapping_add(1);
         self.calls.set(calls);
-        calls.is_multiple_of(64) && self.deadline.is_some_and(|d| Instant::now() >= d)
+        if calls.is_multiple_of(64) && self.deadline.is_some_and(|d| Instant::now() >= d) {
+            self.expired.set(true);
+        }
+        self.expired.get()
     }
 }
 
@@ -114,6 +123,7 @@ pub(crate) fn solve(
         conflicts_left,
         conflicts: 0,
         calls: Cell::new(0),
+        expired: Cell::new(false),
     };
     let mut solver = Solver::new(Default::default(), budget);
     let mut clauses = 0u64;

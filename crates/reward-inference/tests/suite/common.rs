@@ -74,6 +74,69 @@ impl Mealy {
         }
     }
 
+    /// A sequence task as in the office world: state p advances when its own label (one of the first
+    /// `labels - 1`, drawn at random) holds alone, the last state's label pays 1 and ends the episode,
+    /// the last label (a hazard) ends it paying 0, and every other label set stays, paying 0.
+    pub fn task(rng: &mut Rng, states: usize, labels: usize) -> Mealy {
+        let hazard = 1usize << (labels - 1);
+        let goals: Vec<usize> = (0..states).map(|_| 1 << rng.below(labels - 1)).collect();
+        let table = (0..states)
+            .map(|p| {
+                (0..1usize << labels)
+                    .map(|mask| {
+                        let (target, reward, terminated) = if mask & hazard != 0 {
+                            (p, 0.0, true)
+                        } else if mask == goals[p] {
+                            if p + 1 == states {
+                                (p, 1.0, true)
+                            } else {
+                                (p + 1, 0.0, false)
+                            }
+                        } else {
+                            (p, 0.0, false)
+                        };
+                        Entry {
+                            target,
+                            reward,
+                            terminated,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        Mealy {
+            labels: (0..labels)
+                .map(|i| ((b'a' + i as u8) as char).to_string())
+                .collect(),
+            table,
+        }
+    }
+
+    /// Grid-world walks: no label on half of the steps, one label on the others (the last label half
+    /// as often as each other one).
+    pub fn walks(&self, rng: &mut Rng, count: usize, max_len: usize) -> Vec<Episode> {
+        let others = self.labels.len() - 1;
+        (0..count)
+            .map(|_| {
+                let len = 1 + rng.below(max_len);
+                let masks: Vec<usize> = (0..len)
+                    .map(|_| {
+                        if rng.chance(0.5) {
+                            return 0;
+                        }
+                        let r = rng.below(2 * others + 1);
+                        if r == 2 * others {
+                            1 << others
+                        } else {
+                            1 << (r % others)
+                        }
+                    })
+                    .collect();
+                self.episode(&masks)
+            })
+            .collect()
+    }
+
     /// The episode the machine gives on these label sets: cut at its first terminal step.
     pub fn episode(&self, masks: &[usize]) -> Episode {
         let mut state = 0;

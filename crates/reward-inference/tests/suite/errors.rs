@@ -218,6 +218,33 @@ fn time_and_conflict_limits_say_the_size_tried() {
         infer(&period_three(), &["a"], &options).map(|i| i.states()).ok(),
         Some(3)
     );
+    // A search that takes minutes (an 8-state sequence task with sparse rewards) stops soon after its
+    // limit, inside the solver.
+    let mut rng = Rng(8);
+    let generator = Mealy::task(&mut rng, 8, 6);
+    let episodes = generator.walks(&mut rng, 1000, 100);
+    let options = InferenceOptions {
+        time_limit: Some(Duration::from_secs(2)),
+        ..default()
+    };
+    let start = std::time::Instant::now();
+    let error = infer(&episodes, &generator.labels, &options).unwrap_err();
+    assert!(
+        start.elapsed() < Duration::from_secs(10),
+        "stopped after {:?}",
+        start.elapsed()
+    );
+    let Error::TimeLimit { limit, tried } = error else {
+        panic!("{error:?}")
+    };
+    assert_eq!(limit, Duration::from_secs(2));
+    assert!((1..8).contains(&tried), "{tried}");
+    assert!(
+        error
+            .to_string()
+            .starts_with("the time limit of 2 s ran out while trying "),
+        "{error}"
+    );
 
     // A budget that runs out in the first size whose search needs at least 2 conflicts: replaying the
     // (deterministic) unlimited search, every earlier size finishes within it. Without symmetry breaking,
