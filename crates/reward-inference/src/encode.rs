@@ -13,7 +13,8 @@
 //! tree, read breadth first, first visits them: node number i can only be in a state q <= i, and
 //! `x(v, q) -> y(v - 1, q - 1)` (state q is first visited after state q - 1), with `y` defined by
 //! `y(v, q) <-> y(v - 1, q) | x(v, q)`. Every machine has exactly one such numbering, so this removes
-//! the n! copies of each candidate without removing any machine.
+//! the n! copies of each candidate without removing any machine. Nodes that the episodes tell apart
+//! (see `clique`) get `!x(u, q) | !x(v, q)` for every pair and state.
 
 use std::cell::Cell;
 use std::time::{Duration, Instant};
@@ -114,6 +115,7 @@ pub(crate) fn solve(
     sample: &Sample,
     n: usize,
     symmetry_breaking: bool,
+    apart: &[usize],
     deadline: Option<Instant>,
     conflicts_left: Option<u64>,
 ) -> (Solved, Attempt) {
@@ -202,6 +204,21 @@ pub(crate) fn solve(
                         Some(xq) => clause(&mut solver, &mut clauses, &mut buffer, &[!xp, !dq, xq]),
                         None => clause(&mut solver, &mut clauses, &mut buffer, &[!xp, !dq]),
                     }
+                }
+            }
+        }
+    }
+
+    // Nodes the episodes tell apart never share a state.
+    for (k, &u) in apart.iter().enumerate() {
+        for &v in &apart[k + 1..] {
+            let (i, j) = (inner_index[u], inner_index[v]);
+            if i == usize::MAX || j == usize::MAX {
+                continue;
+            }
+            for (a, b) in x[i].iter().zip(&x[j]) {
+                if let (Some(a), Some(b)) = (*a, *b) {
+                    clause(&mut solver, &mut clauses, &mut buffer, &[!a, !b]);
                 }
             }
         }

@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use reward_fsm::Machine;
 
+use crate::clique;
 use crate::encode::{self, Attempt, Solved};
 use crate::episode::Episode;
 use crate::error::Error;
@@ -40,7 +41,10 @@ impl Inferred {
         self.table.states()
     }
 
-    /// Every size tried, from 1 up to [`Self::states`] (the last one satisfiable).
+    /// Every size tried, in increasing order up to [`Self::states`] (the last one, satisfiable). The
+    /// first is the number of prefix-tree nodes found to be told apart pairwise by the episodes (some
+    /// sequence of label sets read after both gives different rewards or endings): each needs a state
+    /// of its own, so smaller sizes are impossible without solving.
     pub fn attempts(&self) -> &[Attempt] {
         &self.attempts
     }
@@ -75,8 +79,11 @@ impl Inferred {
 /// stays there and pays the reward that the state's other self-loops pay when they all pay the same
 /// one, else 0.
 ///
-/// Sizes are tried from 1 up to [`InferenceOptions::max_states`], each as one SAT problem (see
-/// [`Attempt`] for what each cost); the first satisfiable one is the result.
+/// Sizes are tried in increasing order up to [`InferenceOptions::max_states`], each as one SAT problem
+/// (see [`Attempt`] for what each cost); the first satisfiable one is the result. The first size tried
+/// is a lower bound: the number of nodes of the episodes' prefix tree found to be pairwise told apart
+/// by the episodes (1 when none are), every smaller size being impossible (Heule & Verwer's clique
+/// bound for DFA identification).
 ///
 /// # Errors
 ///
@@ -92,9 +99,11 @@ pub fn infer<S: AsRef<str>>(
     sample::check_options(options)?;
     let sample = sample::build(episodes, labels, options.reward_tolerance)?;
     let deadline = options.time_limit.map(|limit| start + limit);
+    // Nodes told apart pairwise need as many states: smaller sizes are not tried.
+    let apart = clique::clique(&sample.tree);
     let mut attempts = Vec::new();
     let mut conflicts = 0u64;
-    for n in 1..=options.max_states {
+    for n in apart.len().max(1)..=options.max_states {
         let stopped = || match (options.time_limit, options.conflict_limit) {
             (Some(limit), _) if deadline.is_some_and(|d| Instant::now() >= d) => {
                 Error::TimeLimit { limit, tried: n }
@@ -111,7 +120,7 @@ pub fn infer<S: AsRef<str>>(
         let left = options
             .conflict_limit
             .map(|limit| limit.saturating_sub(conflicts));
-        let (solved, attempt) = encode::solve(&sample, n, options.symmetry_breaking, deadline, left);
+        let (solved, attempt) = encode::solve(&sample, n, options.symmetry_breaking, &apart, deadline, left);
         conflicts += attempt.conflicts;
         attempts.push(attempt);
         match solved {

@@ -9,11 +9,12 @@
 //!
 //! - **Input**: [`Episode`]s of [`Step`]s, and the ordered list of label names (the machine's signals).
 //!   Rewards within [`InferenceOptions::reward_tolerance`] are one output symbol.
-//! - **Search**: the number of states grows from 1 until a SAT encoding (batsat, a pure-Rust CDCL
-//!   solver) is satisfiable: transition and output variables per state and label set that occurs, and
-//!   a state per node of the episodes' prefix tree, with the states numbered by their first visit in
-//!   breadth-first order so that no candidate is searched twice. [`InferenceOptions`] bounds the
-//!   states, the time and the solver's conflicts.
+//! - **Search**: the number of states grows until a SAT encoding (batsat, a pure-Rust CDCL solver) is
+//!   satisfiable: transition and output variables per state and label set that occurs, and a state per
+//!   node of the episodes' prefix tree, with the states numbered by their first visit in breadth-first
+//!   order so that no candidate is searched twice. It starts from 1, or from the number of prefix-tree
+//!   nodes that the episodes tell apart pairwise (each needs its own state). [`InferenceOptions`] bounds
+//!   the states, the time and the solver's conflicts.
 //! - **Output**: [`Inferred`]: a [`reward_fsm::Machine`] to bind and step, its RON
 //!   ([`Inferred::to_ron`]) and, where the format can say it, the reference's text format of reward
 //!   machines ([`Inferred::to_reference_text`]), for `.ron` and `.txt` files.
@@ -47,7 +48,10 @@
 //! .collect();
 //! let inferred = infer(&episodes, &labels, &InferenceOptions::default())?;
 //! assert_eq!(inferred.states(), 2);
-//! assert_eq!(inferred.attempts().len(), 2); // 1 state is unsatisfiable, 2 are enough
+//! // The start and the state after a are told apart by b (0, or 1 and the end): 2 states at least,
+//! // and 2 are enough.
+//! let sizes: Vec<(usize, Option<bool>)> = inferred.attempts().iter().map(|a| (a.states, a.satisfiable)).collect();
+//! assert_eq!(sizes, [(2, Some(true))]);
 //!
 //! // Traced with reward-fsm over an episode it was not given (a label's signal is 1.0 when it holds).
 //! let mut bound = inferred.machine().bind(&labels, 0.99)?;
@@ -72,6 +76,7 @@
 //! ```
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod clique;
 mod encode;
 mod episode;
 mod error;

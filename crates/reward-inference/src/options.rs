@@ -6,8 +6,8 @@ use std::time::Duration;
 /// `InferenceOptions { max_states: 4, ..Default::default() }`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InferenceOptions {
-    /// The largest number of states tried (at least 1). Sizes are tried from 1 up; when even this
-    /// size is unsatisfiable the result is [`crate::Error::StateBound`]. Default 10.
+    /// The largest number of states tried (at least 1). Sizes are tried in increasing order; when even
+    /// this size is impossible the result is [`crate::Error::StateBound`]. Default 10.
     pub max_states: usize,
     /// Two rewards are the same output symbol when `|a - b| <= reward_tolerance * max(1, |a|, |b|)`
     /// (absolute below 1 in magnitude, relative above). Rewards are grouped in increasing order: a group

@@ -208,7 +208,8 @@ fn time_and_conflict_limits_say_the_size_tried() {
     };
     assert_eq!(
         message(infer(&period_three(), &["a"], &options)),
-        "the time limit of 0 s ran out while trying 1 state"
+        "the time limit of 0 s ran out while trying 3 states (no machine of 1 to 2 states explains the \
+         episodes)"
     );
     let options = InferenceOptions {
         time_limit: Some(Duration::from_secs(60)),
@@ -269,18 +270,16 @@ fn time_and_conflict_limits_say_the_size_tried() {
         ..base.clone()
     };
     let error = infer(&episodes, &generator.labels, &options).unwrap_err();
-    assert_eq!(error, Error::ConflictLimit { limit, tried: k + 1 });
-    let proven = match k {
-        0 => String::new(),
-        1 => " (no machine of 1 state explains the episodes)".to_string(),
-        _ => format!(" (no machine of 1 to {k} states explains the episodes)"),
+    let tried = attempts[k].states;
+    assert_eq!(error, Error::ConflictLimit { limit, tried });
+    let proven = match tried {
+        1 => String::new(),
+        2 => " (no machine of 1 state explains the episodes)".to_string(),
+        _ => format!(" (no machine of 1 to {} states explains the episodes)", tried - 1),
     };
     assert_eq!(
         error.to_string(),
-        format!(
-            "the limit of {limit} solver conflicts ran out while trying {} states{proven}",
-            k + 1
-        )
+        format!("the limit of {limit} solver conflicts ran out while trying {tried} states{proven}")
     );
     // With the whole budget it succeeds.
     let total: u64 = attempts.iter().map(|a| a.conflicts).sum();

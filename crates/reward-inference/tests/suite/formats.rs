@@ -225,7 +225,9 @@ fn without_labels_the_machine_counts_steps() {
 }
 
 #[test]
-fn the_attempts_record_every_size_tried() {
+fn the_attempts_record_every_size_tried_from_the_lower_bound() {
+    // Every third a pays 1: the start and the states after one and two a are told apart (by the
+    // reward two, one and zero steps later), so the sizes start at 3.
     let rewards = [0.0, 0.0, 1.0, 0.0, 0.0, 1.0];
     let episodes = vec![Episode::new(
         rewards.iter().map(|&r| Step::new(&["a"], r)).collect(),
@@ -236,7 +238,20 @@ fn the_attempts_record_every_size_tried() {
         .iter()
         .map(|a| (a.states, a.satisfiable))
         .collect();
-    assert_eq!(tried, [(1, Some(false)), (2, Some(false)), (3, Some(true))]);
+    assert_eq!(tried, [(3, Some(true))]);
+    // b pays 1 after nothing and 0 after a, and the start reads no b: the greedy search finds no two
+    // nodes told apart together with the start, so 1 state is tried (and is unsatisfiable).
+    let episodes = vec![
+        Episode::new(vec![Step::new(&[], 0.0), Step::new(&["b"], 1.0)]),
+        Episode::new(vec![Step::new(&["a"], 0.0), Step::new(&["b"], 0.0)]),
+    ];
+    let inferred = infer(&episodes, &["a", "b"], &InferenceOptions::default()).unwrap();
+    let tried: Vec<(usize, Option<bool>)> = inferred
+        .attempts()
+        .iter()
+        .map(|a| (a.states, a.satisfiable))
+        .collect();
+    assert_eq!(tried, [(1, Some(false)), (2, Some(true))]);
     assert!(
         inferred
             .attempts()
