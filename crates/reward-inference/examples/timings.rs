@@ -1,7 +1,9 @@
 //! How long inference takes against the number of episodes, the states of the machine behind them and
-//! the number of labels. Measures, asserts nothing: `cargo run -p reward-inference --example timings`
-//! prints one line per case (wall-clock time of the whole `infer` call, of proving the size below the
-//! result impossible, and of finding the result), each with a time limit of 60 s.
+//! the number of labels. Measures, asserts nothing:
+//! `cargo run -p reward-inference --example timings [CASE|all [SECONDS [plain]]]` prints one line per
+//! case (wall-clock time of the whole `infer` call, of proving the size below the result impossible,
+//! and of finding the result; "-" when the lower bound is the result), each with a time limit (60 s by
+//! default); `plain` turns symmetry breaking off.
 //!
 //! Two families of generators:
 //! - `task`: a sequence task as in the office world: state p advances on its own label, the last one
@@ -126,6 +128,7 @@ fn main() {
         ("task", 3, 3, 10000, 40),
         ("task", 5, 4, 300, 60),
         ("task", 5, 6, 300, 60),
+        ("task", 6, 5, 500, 60),
         ("task", 8, 6, 1000, 100),
         ("task", 10, 8, 1000, 100),
         ("task", 12, 8, 2000, 150),
@@ -136,6 +139,7 @@ fn main() {
         ("random", 8, 4, 1000, 20),
         ("random", 12, 3, 2000, 30),
         ("random", 16, 3, 3000, 30),
+        ("random", 20, 3, 2000, 30),
         ("random", 20, 3, 5000, 40),
     ];
     println!(
@@ -152,7 +156,8 @@ fn main() {
         "vars",
         "clauses"
     );
-    // Optional arguments: the index of the one case to run, and the time limit in seconds.
+    // Optional arguments: the index of the one case to run (or "all"), the time limit in seconds, and
+    // "plain" for no symmetry breaking.
     let args: Vec<String> = std::env::args().skip(1).collect();
     let only: Option<usize> = args.first().and_then(|a| a.parse().ok());
     let limit = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(60.0);
@@ -173,6 +178,7 @@ fn main() {
         let options = InferenceOptions {
             max_states: 24,
             time_limit: Some(Duration::from_secs_f64(limit)),
+            symmetry_breaking: args.get(2).is_none_or(|a| a != "plain"),
             ..Default::default()
         };
         let start = Instant::now();

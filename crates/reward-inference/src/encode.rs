@@ -35,7 +35,9 @@ pub struct Attempt {
     pub variables: u32,
     /// Clauses of the encoding.
     pub clauses: u64,
-    /// Conflicts the solver met.
+    /// Conflicts the solver analysed (each gives it a learnt clause); a conflict without any decision,
+    /// which ends the search, is not counted. [`crate::InferenceOptions::conflict_limit`] counts the
+    /// same.
     pub conflicts: u64,
     /// Wall-clock time: building the encoding and solving it.
     pub duration: Duration,

@@ -26,6 +26,26 @@
 //! other label does not. A label set never read in a state stays in it, paying the reward of the
 //! state's other self-loops when they all pay the same, else 0.
 //!
+//! # The machine in reward-fsm's terms
+//!
+//! State p is phase `u<p>` (`u0` initial); every label is a `Bool` signal of its own name. A move to
+//! another state is a transition whose bonus is the step's reward; staying pays through a term
+//! `self_loop` (weight the reward, expression the label sets that stay); ending the episode is a
+//! `Terminated` terminal of the phase with the step's reward. The guards are disjoint, so exactly one
+//! of them applies on a step, and [`reward_fsm::BoundMachine::step`] pays exactly the step's reward
+//! and reports `terminated()` exactly where the episodes ended. The reference text
+//! ([`Inferred::to_reference_text`]) maps onto the same phases, rules and terminals when read with
+//! [`reward_fsm::Machine::from_reference_str`] (its default, the reference's own semantics).
+//!
+//! # Cost
+//!
+//! Each size is one SAT problem of about (prefix-tree nodes) x (states)^2 clauses. Machines whose
+//! states the episodes tell apart within a step or two (random rewards) are found in seconds from tens
+//! of thousands of steps and up to about 16 states; tasks with sparse rewards (only the goal pays) need
+//! long suffixes to tell states apart and are much harder: a 6-state sequence task takes seconds to
+//! tens of seconds. [`InferenceOptions::time_limit`] and [`InferenceOptions::conflict_limit`] bound the
+//! search; the crate's `timings` example measures it.
+//!
 //! # Example: "a, then b, pays 1"
 //!
 //! ```

@@ -24,7 +24,8 @@ pub struct InferenceOptions {
     pub conflict_limit: Option<u64>,
     /// Breaks the symmetry between state numberings: states are numbered in the order in which the
     /// episodes' prefix tree, read breadth first, first visits them, so each machine has one encoding.
-    /// It makes proving a size unsatisfiable much faster and never changes the size found. Default true.
+    /// It never changes the size found; on sparse-reward tasks it makes the search several times
+    /// faster (the `timings` example, `plain`). Default true.
     pub symmetry_breaking: bool,
 }
 
