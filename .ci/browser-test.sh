@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A grid's report.html in a real browser (issue #14): headless Chromium (Debian's `chromium`, installed when
+# A grid's report.html in a real browser: headless Chromium (Debian's `chromium`, installed when
 # missing) opens the smoke grid's report through the DevTools protocol; `.ci/browser_check.py` checks that
 # every image loads and every file link resolves from the disk, no resource fails, nothing is logged as an
 # error, and the screenshot is not blank. Then the same check must fail on a copy with a plot and a linked

@@ -2,7 +2,7 @@
 
     python browser_check.py REPORT.html SCREENSHOT.png
 
-Checks (issue #14): every image loads from the disk (complete, with a natural width), every link that points
+Checks: every image loads from the disk (complete, with a natural width), every link that points
 to a file points to one that exists, no resource fails to load, the page logs no console error and throws no
 exception, and the full-page screenshot is not blank (many colours, not all one). Prints one line per check
 and exits 1 if any fails. Needs `websocket-client` and `Pillow`.

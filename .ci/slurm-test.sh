@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Proof on a real scheduler (issue #13): a single-node SLURM cluster on this machine runs the smoke grid
+# Proof on a real scheduler: a single-node SLURM cluster on this machine runs the smoke grid
 # through `robobo-lab slurm --submit`, and the checks below hold. As root; installs slurm-wlm and munge with
 # apt-get if they are missing. Uses target/debug/robobo-lab (what `cargo test` builds; built if absent).
 #

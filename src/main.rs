@@ -434,16 +434,16 @@ fn slurm(args: SlurmArgs) -> anyhow::Result<()> {
     let runs = grid::runs_of(&validated.preset).len();
     let (max_array_size, source) = match args.max_array_size {
         Some(n) => (n, "--max-array-size".to_string()),
-        None => match grid::slurm::max_array_size_from_scontrol() {
+        None => match grid::max_array_size_from_scontrol() {
             Some(n) => (n, "scontrol show config".to_string()),
             None => (
-                grid::slurm::SLURM_DEFAULT_MAX_ARRAY_SIZE,
+                grid::SLURM_DEFAULT_MAX_ARRAY_SIZE,
                 "SLURM's default; scontrol did not answer, give --max-array-size".to_string(),
             ),
         },
     };
     let cpus = args.cpus;
-    let options = grid::slurm::SlurmOptions {
+    let options = grid::SlurmOptions {
         preset_name: name,
         preset: absolute(&path)?,
         scenarios: absolute(&args.scenarios)?,
@@ -458,7 +458,7 @@ fn slurm(args: SlurmArgs) -> anyhow::Result<()> {
         max_array_size,
         max_array_size_source: source,
     };
-    let scripts = grid::slurm::write_scripts(&options)?;
+    let scripts = grid::write_slurm_scripts(&options)?;
     println!(
         "grid {}: {} runs in {} slices, {} job array(s) (MaxArraySize {}, from {})",
         options.preset_name,
@@ -478,7 +478,7 @@ fn slurm(args: SlurmArgs) -> anyhow::Result<()> {
     }
     println!("merge: {}", scripts.merge.display());
     if args.submit {
-        let submitted = grid::slurm::submit(&scripts)?;
+        let submitted = grid::submit_slurm(&scripts)?;
         for (id, (_, part)) in submitted.arrays.iter().zip(&scripts.arrays) {
             println!(
                 "array job {id}: slices {}-{}",

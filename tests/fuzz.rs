@@ -384,9 +384,10 @@ fn a_task_whose_counts_overflow_u32_is_refused_at_once() {
     );
 }
 
-/// Found by runs of 2,500 cases per kind: a convolution of 2^64 - 1 channels overflowed the network's
-/// size computation (a panic), a scale of 1e308 made a task's observation infinite, and a grasp jitter of
-/// 1e308 made its random draw panic. Each is refused at the value now, against a documented bound.
+/// Cases a long fuzz run (2,500 cases per kind) found: a convolution of 2^64 - 1 channels (the network's
+/// size computation must not overflow), a scale of 1e308 (a task's observation must stay finite), and a
+/// grasp jitter of 1e308 (its random draw must not panic). Each is refused at its value, against a
+/// documented bound.
 #[test]
 fn the_cases_the_long_fuzz_run_found_are_refused_at_their_values() {
     let dir = tempfile::tempdir().unwrap();

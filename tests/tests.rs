@@ -1,5 +1,6 @@
 //! The root integration tests: one binary (faster links on two cores), one module per concern.
 
+mod cli_reference;
 mod fuzz;
 mod grid;
 mod located;

@@ -55,3 +55,8 @@ mod shaped_task;
 pub use error::{Error, Result, read_text};
 pub use scenarios::{Kind, Scenarios, stem};
 pub use shaped_task::{EpisodeEnd, EpisodeSummary, ShapedTask, StepTimes};
+
+/// The repository README's Rust blocks, run as doctests so that its quick start stays true.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;

@@ -5,7 +5,28 @@
 //! reward-machines` ([`reward_machines`]: the reference implementation of reward machines' office world,
 //! [`office`], with agent's tabular Q-learner and counterfactual experience).
 
+//!
+//! The command line runs them (`robobo-lab repro ...`); each study's options struct derives
+//! `clap::Args`, so that the binary reuses its flags. [`ReproError`] is the studies' one error type.
+//!
+//! # Example
+//!
+//! The office world's task 1 (coffee, then the office) solved exactly: its optimal policy and the
+//! average reward per step of an epsilon-greedy agent around it, the normaliser of the reference
+//! implementation's curves.
+//!
+//! ```
+//! use robobo_repro::office::{office_machine, optimal_arps};
+//!
+//! let machine = office_machine("t1", None)?;
+//! let optimal = optimal_arps(&machine, 0.9, 0.1, 1000)?;
+//! assert!(optimal.greedy_steps > 1 && optimal.start_value > 0.0);
+//! assert!(optimal.arps > 0.0 && optimal.arps < 1.0 / optimal.greedy_steps as f64);
+//! # Ok::<(), robobo_repro::ReproError>(())
+//! ```
+
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+#![deny(missing_docs)]
 
 pub mod complexity;
 mod error;

@@ -7,7 +7,7 @@
 //!   [`Validated`] grid.
 //! - [`run_grid`] runs it ([`GridOptions`]: output directory, [`Shard`], resume, jobs, [`CodeVersion`]),
 //!   [`run_grid_with_progress`] with a progress bar; [`write_report`] and [`collect_results`] turn the
-//!   finished runs into `robobo-report`'s report. [`merge`] joins slices, [`slurm`] writes the scripts.
+//!   finished runs into `robobo-report`'s report. [`merge`] joins slices, [`write_slurm_scripts`] writes SLURM job arrays of slices and their merge job.
 //! - [`evaluate_run_dir`], [`load_trained`]: a finished run's checkpoint, greedily; [`render_episode`]:
 //!   a GIF or PNG of an episode; [`calibrate`]: a task's scale before any training.
 //! - [`new_agent`] builds the DQN for a composed task (`robobo_compose::ShapedTask`).
@@ -68,7 +68,7 @@ mod render;
 mod results;
 mod run;
 mod slice;
-pub mod slurm;
+mod slurm;
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -85,6 +85,11 @@ pub use run::{
     episode_seed, load_trained, probe_set, validate,
 };
 pub use slice::{CodeVersion, SLICE_FILE, SliceManifest};
+pub use slurm::{
+    ArrayPart, SLURM_DEFAULT_MAX_ARRAY_SIZE, SlurmOptions, SlurmScripts, Submitted, array_parts,
+    max_array_size_from_scontrol, parse_max_array_size, submit as submit_slurm,
+    write_scripts as write_slurm_scripts,
+};
 
 pub use calibrate::{Bounce, Calibration, Ceiling, PolicyFigures, calibrate, ceiling};
 pub use error::{Error, Result, read_text};

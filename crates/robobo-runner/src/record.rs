@@ -231,11 +231,11 @@ pub struct RunResult {
     /// Wall time of the whole run (s).
     pub wall_s: f64,
     /// Whether the task has a block to deliver (a target area): then `eval_steps_to_deliver` is a
-    /// secondary metric. Absent (false) in results written before it existed: then the report counts
+    /// secondary metric. A results file without this field reads it as false: then the report counts
     /// deliveries for a task when any of its runs delivered.
     #[serde(default)]
     pub can_deliver: bool,
-    /// Where the run's wall time went; absent in results written before it was measured.
+    /// Where the run's wall time went; `None` when the results file has no `time`.
     #[serde(default)]
     pub time: Option<robobo_report::TimeBreakdown>,
     /// The Q-scale after each training episode (`max_q` of `episodes.csv`; `null` where it was not

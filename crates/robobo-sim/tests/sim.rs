@@ -1,4 +1,4 @@
-//! robobo-sim's integration tests: the "Must show" list, with hand-computed values.
+//! robobo-sim's integration tests, with hand-computed values.
 
 use std::path::PathBuf;
 

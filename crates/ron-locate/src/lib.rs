@@ -220,6 +220,7 @@ fn skip_string(bytes: &[u8], mut i: usize) -> usize {
 /// line's end (the newline is not part of it), a `/* */` comment to its matching close (RON's block
 /// comments nest; an unclosed one to the end). `None` when no comment starts at `i`. The one comment
 /// skipper of the workspace's RON readers.
+#[inline]
 pub fn skip_comment(bytes: &[u8], mut i: usize) -> Option<usize> {
     match (bytes.get(i), bytes.get(i + 1)) {
         (Some(b'/'), Some(b'/')) => {
