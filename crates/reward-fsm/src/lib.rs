@@ -128,6 +128,7 @@
 //! assert!((from_u3.reward - 2.0).abs() < 1e-12); // 1 + 0.9 * 0 - (-1)
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+#![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod bound;

@@ -15,10 +15,16 @@
 //! assert_eq!(key(src, "camera.width"), Position { line: 4, column: 5 });
 //! assert_eq!(value(src, "camera.width"), Position { line: 4, column: 13 });
 //! ```
+#![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 use std::fmt;
 use std::path::Path;
+
+/// The README's example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
 
 /// A 1-based line and column (columns count characters, as ron's own errors do).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
