@@ -326,13 +326,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             semantics,
             automatic_shaping,
         } => {
-            let options = reward_fsm::ImportOptions {
-                semantics: match semantics {
+            let options = reward_fsm::ImportOptions::default()
+                .with_semantics(match semantics {
                     SemanticsArg::Reference => reward_fsm::Semantics::Reference,
                     SemanticsArg::AsCommented => reward_fsm::Semantics::AsCommented,
-                },
-                automatic_shaping,
-            };
+                })
+                .with_automatic_shaping(automatic_shaping);
             print!("{}", machine_cli::import_rm(&file, &options)?);
         }
         Command::Trace {

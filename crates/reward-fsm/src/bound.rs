@@ -15,8 +15,10 @@ impl Machine {
     }
 }
 
-/// What one [`BoundMachine::step`] gave.
+/// What one [`BoundMachine::step`] gave. Produced by the machine only; `#[non_exhaustive]`: a later
+/// version may add fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct StepOutcome<'a> {
     /// The total reward: `terms` summed, plus `bonus`, `terminal_reward` and `shaping`.
     pub reward: f64,
@@ -53,8 +55,9 @@ impl StepOutcome<'_> {
     }
 }
 
-/// A rule that fired.
+/// A rule that fired. Produced by the machine only; `#[non_exhaustive]`: a later version may add fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct TransitionTaken<'a> {
     /// The rule's index in [`Machine::rule_names`].
     pub rule: usize,
@@ -68,8 +71,10 @@ pub struct TransitionTaken<'a> {
     pub to: usize,
 }
 
-/// A terminal condition that fired.
+/// A terminal condition that fired. Produced by the machine only; `#[non_exhaustive]`: a later version
+/// may add fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct Termination<'a> {
     /// Terminated (the task's end) or truncated (a time limit).
     pub kind: TerminalKind,
@@ -82,7 +87,22 @@ pub struct Termination<'a> {
 /// What a step would have given had it started in a given phase (see
 /// [`BoundMachine::evaluate_from_every_phase`]). Plain data for a caller's buffer; the same outcome with
 /// names and each term's reward is [`BoundMachine::counterfactual`].
+///
+/// `#[non_exhaustive]`: a later version may add fields, so it is built with [`Counterfactual::new`] (or
+/// [`Default`], for a buffer) rather than a struct expression; every field stays public to read and set.
+/// To compare outcomes, compare the fields that matter to you (`reward`, `next_phase`, `termination`),
+/// since `==` compares every field, including those added later.
+///
+/// ```
+/// use reward_fsm::{Counterfactual, TerminalKind};
+///
+/// let expected = Counterfactual::new(1.0, 2, Some(TerminalKind::Terminated));
+/// assert_eq!((expected.rule, expected.terminal, expected.bonus), (None, None, 0.0));
+/// let buffer = vec![Counterfactual::default(); 4]; // for `evaluate_from_every_phase`
+/// # assert_eq!(buffer[0], Counterfactual::new(0.0, 0, None));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct Counterfactual {
     /// The total reward, as [`StepOutcome::reward`].
     pub reward: f64,
@@ -103,8 +123,10 @@ pub struct Counterfactual {
 }
 
 /// A counterfactual outcome with names and each term's reward: what the step given to the last
-/// [`BoundMachine::evaluate_from_every_phase`] would have given from one phase.
+/// [`BoundMachine::evaluate_from_every_phase`] would have given from one phase. Produced by the machine
+/// only; `#[non_exhaustive]`: a later version may add fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct CounterfactualOutcome<'a> {
     /// The total reward: `terms` summed, plus `bonus`, `terminal_reward` and `shaping`.
     pub reward: f64,
@@ -126,6 +148,24 @@ pub struct CounterfactualOutcome<'a> {
     pub termination: Option<Termination<'a>>,
 }
 
+impl Counterfactual {
+    /// An outcome with this total reward, next phase and kind of termination, in which no rule and no
+    /// terminal condition is named and the parts (`bonus`, `terminal_reward`, `shaping`) are 0. Set the
+    /// other public fields afterwards where they matter.
+    pub fn new(reward: f64, next_phase: usize, termination: Option<TerminalKind>) -> Self {
+        Counterfactual {
+            reward,
+            next_phase,
+            termination,
+            rule: None,
+            terminal: None,
+            bonus: 0.0,
+            terminal_reward: 0.0,
+            shaping: 0.0,
+        }
+    }
+}
+
 impl CounterfactualOutcome<'_> {
     /// Whether a `Terminated` condition would fire.
     pub fn terminated(&self) -> bool {
@@ -140,8 +180,10 @@ impl CounterfactualOutcome<'_> {
     }
 }
 
-/// Per-episode statistics, reset by [`BoundMachine::reset`].
+/// Per-episode statistics, reset by [`BoundMachine::reset`]. Produced by the machine (or
+/// [`Default`]); `#[non_exhaustive]`: a later version may add fields.
 #[derive(Debug, Clone, PartialEq, Default)]
+#[non_exhaustive]
 pub struct EpisodeStats {
     /// Steps taken.
     pub steps: u64,
@@ -260,10 +302,7 @@ impl BoundMachine {
             ended: None,
             terms: vec![0.0; def.term_names.len()],
             counterfactuals: (0..def.phases.len())
-                .map(|p| Counterfactual {
-                    next_phase: p,
-                    ..Counterfactual::default()
-                })
+                .map(|p| Counterfactual::new(0.0, p, None))
                 .collect(),
             counterfactual_terms: vec![0.0; def.phases.len() * def.term_names.len()],
             stats: EpisodeStats::default(),

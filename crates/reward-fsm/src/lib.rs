@@ -100,7 +100,7 @@
 //! (2,3,'c&!n',ConstantRewardFunction(0))
 //! (3,3,'!d&!n',ConstantRewardFunction(0))
 //! (3,4,'d&!n',ConstantRewardFunction(1))";
-//! let options = ImportOptions { semantics: Semantics::Reference, automatic_shaping: Some(0.9) };
+//! let options = ImportOptions::default().with_semantics(Semantics::Reference).with_automatic_shaping(Some(0.9));
 //! let machine = Machine::from_reference_str(text, "office_t4.txt", &options)?;
 //! // v = 0.729, 0.81, 0.9, 1 by value iteration; Phi = -v.
 //! let phi = machine.automatic_potentials().unwrap_or_default();

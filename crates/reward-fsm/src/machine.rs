@@ -344,7 +344,10 @@ pub(crate) fn is_reference_file(origin: &str) -> bool {
 
 /// A machine's structure, from [`Machine::graph`]. Indices refer to the lists of this graph (which are
 /// ordered as [`Machine::phase_names`], [`Machine::rule_names`] and [`Machine::terminal_names`]).
+/// Produced by the machine only, like [`GraphPhase`], [`GraphRule`] and [`GraphTerminal`]; all four
+/// are `#[non_exhaustive]`: a later version may add fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct Graph<'a> {
     /// The initial phase's index.
     pub initial: usize,
@@ -358,6 +361,7 @@ pub struct Graph<'a> {
 
 /// A phase of a [`Graph`].
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct GraphPhase<'a> {
     /// The phase's name.
     pub name: &'a str,
@@ -379,6 +383,7 @@ pub struct GraphPhase<'a> {
 
 /// A rule of a [`Graph`].
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct GraphRule<'a> {
     /// The rule's name.
     pub name: &'a str,
@@ -398,6 +403,7 @@ pub struct GraphRule<'a> {
 
 /// A terminal condition of a [`Graph`].
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct GraphTerminal<'a> {
     /// Its name.
     pub name: &'a str,

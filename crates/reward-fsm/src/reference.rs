@@ -15,7 +15,9 @@ use crate::spec::{
 };
 
 /// Which behaviour an imported machine follows where the reference's code and its comments disagree.
+/// `#[non_exhaustive]`: a later version may add the semantics of another implementation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
 pub enum Semantics {
     /// What the reference's code does (the behaviour its published results came from):
     /// - a step that matches no transition ends the episode and pays the reward of the state's
@@ -33,13 +35,42 @@ pub enum Semantics {
 }
 
 /// How to import a reference-format machine.
+///
+/// `#[non_exhaustive]`: a later version may add options, so it is built from [`Default`] (reference
+/// semantics, no shaping) with the `with_` methods, or by setting its public fields on a default value.
+///
+/// ```
+/// use reward_fsm::{ImportOptions, Semantics};
+///
+/// let options = ImportOptions::default()
+///     .with_semantics(Semantics::AsCommented)
+///     .with_automatic_shaping(Some(0.9));
+/// assert_eq!((options.semantics, options.automatic_shaping), (Semantics::AsCommented, Some(0.9)));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct ImportOptions {
     /// Reference (default) or commented semantics.
     pub semantics: Semantics,
     /// `Some(gamma)`: automatic shaping, potentials by value iteration with this discount (the
     /// reference's `add_reward_shaping(gamma, rs_gamma)` takes its `rs_gamma` here).
     pub automatic_shaping: Option<f64>,
+}
+
+impl ImportOptions {
+    /// These options with `semantics`.
+    #[must_use]
+    pub fn with_semantics(mut self, semantics: Semantics) -> Self {
+        self.semantics = semantics;
+        self
+    }
+
+    /// These options with automatic shaping at discount `gamma` (`Some`), or without it (`None`).
+    #[must_use]
+    pub fn with_automatic_shaping(mut self, gamma: Option<f64>) -> Self {
+        self.automatic_shaping = gamma;
+        self
+    }
 }
 
 /// A formula literal: a proposition, `True` or `False`, negated an odd number of times or not.

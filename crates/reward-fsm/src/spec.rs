@@ -59,8 +59,9 @@ impl Serialize for Text {
     }
 }
 
-/// The type of a signal.
+/// The type of a signal. `#[non_exhaustive]`: a later version may add types.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub enum SignalType {
     /// Any finite number.
     Number,

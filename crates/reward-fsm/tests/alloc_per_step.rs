@@ -110,10 +110,9 @@ fn an_imported_machine_with_automatic_shaping_steps_without_allocating() {
     let text = "0\n[3]\n(0,0,'!a&!n',ConstantRewardFunction(0))\n(0,1,'a&!n',ConstantRewardFunction(0))\n\
                 (1,1,'!b&!n',ConstantRewardFunction(0.5))\n(1,2,'b&!n',ConstantRewardFunction(0))\n\
                 (2,3,'c',ConstantRewardFunction(1))\n(2,2,'!c',ConstantRewardFunction(0))";
-    let options = reward_fsm::ImportOptions {
-        semantics: reward_fsm::Semantics::Reference,
-        automatic_shaping: Some(0.9),
-    };
+    let options = reward_fsm::ImportOptions::default()
+        .with_semantics(reward_fsm::Semantics::Reference)
+        .with_automatic_shaping(Some(0.9));
     let machine = Machine::from_reference_str(text, "chain.txt", &options).unwrap();
     let names = ["n", "c", "b", "a", "x"];
     let mut bound = machine.bind(&names, 0.9).unwrap();

@@ -141,10 +141,9 @@ pub fn office_machine(name: &str, shaping: Option<f64>) -> Result<Machine, Repro
         .iter()
         .find(|(n, _)| *n == name)
         .ok_or_else(|| ReproError::Options(format!("no office machine {name:?} (t1, t2, t3, t4)")))?;
-    let options = ImportOptions {
-        semantics: Semantics::Reference,
-        automatic_shaping: shaping,
-    };
+    let options = ImportOptions::default()
+        .with_semantics(Semantics::Reference)
+        .with_automatic_shaping(shaping);
     Ok(Machine::from_reference_str(
         text,
         &format!("office/{name}.txt"),

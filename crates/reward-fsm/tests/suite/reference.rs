@@ -30,10 +30,7 @@ fn reference_files() -> Vec<PathBuf> {
 fn import(name: &str, semantics: Semantics) -> Machine {
     let path = dir("reference").join(name);
     let src = fs::read_to_string(&path).unwrap();
-    let options = ImportOptions {
-        semantics,
-        automatic_shaping: None,
-    };
+    let options = ImportOptions::default().with_semantics(semantics);
     Machine::from_reference_str(&src, name, &options).unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -86,10 +83,9 @@ fn every_machine_of_the_three_worlds_imports_and_its_ron_behaves_identically() {
         let origin = path.display().to_string();
         for semantics in [Semantics::Reference, Semantics::AsCommented] {
             let src = fs::read_to_string(path).unwrap();
-            let options = ImportOptions {
-                semantics,
-                automatic_shaping: Some(0.9),
-            };
+            let options = ImportOptions::default()
+                .with_semantics(semantics)
+                .with_automatic_shaping(Some(0.9));
             let machine =
                 Machine::from_reference_str(&src, &origin, &options).unwrap_or_else(|e| panic!("{e}"));
             assert!(
@@ -495,10 +491,9 @@ fn automatic_potentials_match_the_reference_value_iteration_on_every_machine() {
     for path in reference_files() {
         let src = fs::read_to_string(&path).unwrap();
         let model = ReferenceModel::parse(&src);
-        let options = ImportOptions {
-            semantics: Semantics::Reference,
-            automatic_shaping: Some(0.9),
-        };
+        let options = ImportOptions::default()
+            .with_semantics(Semantics::Reference)
+            .with_automatic_shaping(Some(0.9));
         let machine = Machine::from_reference_str(&src, "m.txt", &options).unwrap();
         let potentials = machine.automatic_potentials().unwrap();
         for (u, value) in reference_values(&model, 0.9) {
@@ -525,10 +520,9 @@ const CHAIN: &str = "0 # initial state
 #[test]
 fn automatic_shaping_on_a_hand_computed_chain() {
     // v(u2) = max(0.9 v(u2), 1) = 1, v(u1) = max(0.9 v(u1), 0.9 v(u2)) = 0.9, v(u0) = 0.81; Phi = -v.
-    let options = ImportOptions {
-        semantics: Semantics::Reference,
-        automatic_shaping: Some(0.9),
-    };
+    let options = ImportOptions::default()
+        .with_semantics(Semantics::Reference)
+        .with_automatic_shaping(Some(0.9));
     let machine = Machine::from_reference_str(CHAIN, "chain.txt", &options).unwrap();
     let potentials = machine.automatic_potentials().unwrap();
     for (p, expected) in potentials.iter().zip([-0.81, -0.9, -1.0]) {
@@ -720,10 +714,7 @@ const DUPLICATES: &str = "0
 
 #[test]
 fn duplicate_pairs_and_several_terminal_states_under_both_semantics() {
-    let options = |semantics| ImportOptions {
-        semantics,
-        automatic_shaping: None,
-    };
+    let options = |semantics| ImportOptions::default().with_semantics(semantics);
     let reference =
         Machine::from_reference_str(DUPLICATES, "dup.txt", &options(Semantics::Reference)).unwrap();
     let commented =
