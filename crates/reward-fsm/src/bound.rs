@@ -9,7 +9,9 @@ use crate::spec::TerminalKind;
 impl Machine {
     /// Binds the machine to an environment whose signals are named `signal_names` (in the order in which
     /// [`BoundMachine::step`] will receive their values), with the learner's discount `gamma` for shaping.
-    /// The environment may provide more signals than the machine reads; one it lacks is an error.
+    /// The environment may provide more signals than the machine reads; one it lacks is an error
+    /// ([`ErrorKind::MissingSignal`]), and so is a name listed twice ([`ErrorKind::DuplicateSignal`],
+    /// naming the signal and both of its indices in `signal_names`), whether the machine reads it or not.
     pub fn bind<S: AsRef<str>>(&self, signal_names: &[S], gamma: f64) -> Result<BoundMachine, Error> {
         BoundMachine::new(self.clone(), signal_names, gamma)
     }
@@ -255,6 +257,21 @@ impl BoundMachine {
                 Some("bind".into()),
                 format!("gamma must be in [0, 1], found {gamma}"),
             ));
+        }
+        for (second, name) in names.iter().enumerate() {
+            let name = name.as_ref();
+            if let Some(first) = names[..second].iter().position(|n| n.as_ref() == name) {
+                return Err(Error::new(
+                    ErrorKind::DuplicateSignal,
+                    &def.origin,
+                    None,
+                    Some(format!("signal \"{name}\"")),
+                    format!(
+                        "the environment lists this signal twice, at indices {first} and {second} of the \
+                         names given to bind (each name must appear once)"
+                    ),
+                ));
+            }
         }
         let mut signal_index = Vec::with_capacity(def.signals.len());
         for (declared, (name, _)) in def.signals.iter().enumerate() {
@@ -751,6 +768,9 @@ impl BoundMachine {
     /// if just entered: `steps_in_phase` = 1 and no dwell accumulated (a rule with dwell > 1 does not fire),
     /// with its potential on the previous step's signals as Phi(current) (0 before any step after a plain
     /// `reset`). The stateful helpers do not depend on the phase and are shared.
+    ///
+    /// Errors as [`Self::step`]: after a terminal condition has ended the episode it fails with
+    /// [`StepError::EpisodeOver`] until [`Self::reset`]; a wrong slice length leaves the machine unchanged.
     pub fn evaluate_from_every_phase(
         &mut self,
         values: &[f64],
@@ -768,6 +788,11 @@ impl BoundMachine {
         environment_terminated: bool,
         out: &mut [Counterfactual],
     ) -> Result<(), StepError> {
+        if let Some(t) = self.ended {
+            return Err(StepError::EpisodeOver {
+                terminal: self.terminal_label(t),
+            });
+        }
         if out.len() != self.num_phases() {
             return Err(StepError::PhaseSliceLength {
                 expected: self.num_phases(),

@@ -401,3 +401,53 @@ fn the_one_hot_phase_in_f64_like_the_rewards() {
     let mut wrong = [0.0f64; 3];
     assert!(bound.phase_one_hot(&mut wrong).is_err());
 }
+
+#[test]
+fn counterfactuals_after_the_episode_ended_are_refused_like_a_step() {
+    use reward_fsm::{Counterfactual, StepError};
+    let machine = seed002();
+    let mut bound = machine.bind(&ENV_SIGNALS, 0.9).unwrap();
+    let mut values = vec![0.0; ENV_SIGNALS.len()];
+    let at = |name: &str| ENV_SIGNALS.iter().position(|n| *n == name).unwrap();
+    bound.reset_with(&values).unwrap();
+    bound.set_phase(machine.phase_index("deliver").unwrap()).unwrap();
+    values[at("delivered")] = 1.0;
+    assert!(bound.step(&values).unwrap().terminated());
+
+    let over = StepError::EpisodeOver {
+        terminal: "delivered".into(),
+    };
+    assert_eq!(bound.step(&values).unwrap_err(), over);
+    let mut out = vec![Counterfactual::new(7.0, 1, None); 4];
+    assert_eq!(
+        bound.evaluate_from_every_phase(&values, &mut out).unwrap_err(),
+        over
+    );
+    assert_eq!(
+        bound
+            .evaluate_from_every_phase_ending(&values, true, &mut out)
+            .unwrap_err(),
+        over
+    );
+    assert_eq!(
+        over.to_string(),
+        "the episode has ended (terminal `delivered`): call reset before stepping again"
+    );
+    // Nothing was written, and the machine is as the terminal step left it.
+    assert_eq!(out, vec![Counterfactual::new(7.0, 1, None); 4]);
+    assert_eq!((bound.episode_step(), bound.has_ended()), (1, true));
+    // The episode over takes precedence over a wrong buffer length, as a step's over its slice length.
+    assert_eq!(
+        bound
+            .evaluate_from_every_phase(&values, &mut out[..2])
+            .unwrap_err(),
+        over
+    );
+
+    // After a reset both answer again.
+    bound.reset();
+    values[at("delivered")] = 0.0;
+    bound.evaluate_from_every_phase(&values, &mut out).unwrap();
+    assert_eq!(out[0].next_phase, 0);
+    assert!(bound.step(&values).is_ok());
+}

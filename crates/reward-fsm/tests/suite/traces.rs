@@ -297,3 +297,29 @@ fn bind_reports_missing_signals_and_bad_gamma() {
         "seed002.ron: bind: gamma must be in [0, 1], found 1.5"
     );
 }
+
+#[test]
+fn bind_refuses_a_signal_name_listed_twice() {
+    let machine = seed002();
+    // "red_left" (read by the machine) at index 3 and again at index 16.
+    let mut names = ENV_SIGNALS.to_vec();
+    names.push("red_left");
+    let error = machine.bind(&names, 0.9).unwrap_err();
+    assert_eq!(error.kind(), reward_fsm::ErrorKind::DuplicateSignal);
+    assert_eq!(error.context(), Some("signal \"red_left\""));
+    assert_eq!((error.line(), error.column()), (None, None));
+    assert_eq!(
+        error.to_string(),
+        "seed002.ron: signal \"red_left\": the environment lists this signal twice, at indices 3 and 16 of \
+         the names given to bind (each name must appear once)"
+    );
+    // A name the machine does not read is refused too; the first repeated name is reported.
+    let error = machine
+        .bind(&["speed", "red_left", "step", "speed", "step"], 0.9)
+        .unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        "seed002.ron: signal \"speed\": the environment lists this signal twice, at indices 0 and 3 of the \
+         names given to bind (each name must appear once)"
+    );
+}
