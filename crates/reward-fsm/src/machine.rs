@@ -65,6 +65,9 @@ impl Machine {
     /// evaluating anything; errors name the file, line and column. The mapping onto phases, rules and
     /// terminals, and where [`Semantics::Reference`] and [`Semantics::AsCommented`] differ, are in
     /// FORMAT.md. [`Machine::to_ron`] gives the equivalent RON.
+    ///
+    /// [`Semantics::Reference`]: crate::Semantics::Reference
+    /// [`Semantics::AsCommented`]: crate::Semantics::AsCommented
     pub fn from_reference_str(src: &str, origin: &str, options: &ImportOptions) -> Result<Machine, Error> {
         crate::locate::decode(src.as_bytes(), origin)?;
         let spec = crate::reference::import(src, origin, options)?;
