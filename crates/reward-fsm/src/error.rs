@@ -55,8 +55,6 @@ pub enum ErrorKind {
     InvalidValue,
     /// The environment does not provide a signal the machine declares (at bind time).
     MissingSignal,
-    /// The signal names given to bind list one name twice (at bind time).
-    DuplicateSignal,
     /// The discount factor given to bind is outside [0, 1].
     InvalidGamma,
     /// The file is not plain UTF-8 text (an invalid byte, or a byte-order mark).
@@ -65,6 +63,8 @@ pub enum ErrorKind {
     ReferenceSyntax,
     /// A reference-format transition names a reward function that cannot be imported.
     UnknownRewardFunction,
+    /// The signal names given to bind list one name twice (at bind time).
+    DuplicateSignal,
 }
 
 impl Error {
