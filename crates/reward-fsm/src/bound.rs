@@ -9,14 +9,18 @@ use crate::spec::TerminalKind;
 impl Machine {
     /// Binds the machine to an environment whose signals are named `signal_names` (in the order in which
     /// [`BoundMachine::step`] will receive their values), with the learner's discount `gamma` for shaping.
-    /// The environment may provide more signals than the machine reads; one it lacks is an error.
+    /// The environment may provide more signals than the machine reads; one it lacks is an error
+    /// ([`ErrorKind::MissingSignal`]), and so is a name listed twice ([`ErrorKind::DuplicateSignal`],
+    /// naming the signal and both of its indices in `signal_names`), whether the machine reads it or not.
     pub fn bind<S: AsRef<str>>(&self, signal_names: &[S], gamma: f64) -> Result<BoundMachine, Error> {
         BoundMachine::new(self.clone(), signal_names, gamma)
     }
 }
 
-/// What one [`BoundMachine::step`] gave.
+/// What one [`BoundMachine::step`] gave. Produced by the machine only; `#[non_exhaustive]`: a later
+/// version may add fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct StepOutcome<'a> {
     /// The total reward: `terms` summed, plus `bonus`, `terminal_reward` and `shaping`.
     pub reward: f64,
@@ -53,8 +57,9 @@ impl StepOutcome<'_> {
     }
 }
 
-/// A rule that fired.
+/// A rule that fired. Produced by the machine only; `#[non_exhaustive]`: a later version may add fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct TransitionTaken<'a> {
     /// The rule's index in [`Machine::rule_names`].
     pub rule: usize,
@@ -68,8 +73,10 @@ pub struct TransitionTaken<'a> {
     pub to: usize,
 }
 
-/// A terminal condition that fired.
+/// A terminal condition that fired. Produced by the machine only; `#[non_exhaustive]`: a later version
+/// may add fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct Termination<'a> {
     /// Terminated (the task's end) or truncated (a time limit).
     pub kind: TerminalKind,
@@ -82,7 +89,22 @@ pub struct Termination<'a> {
 /// What a step would have given had it started in a given phase (see
 /// [`BoundMachine::evaluate_from_every_phase`]). Plain data for a caller's buffer; the same outcome with
 /// names and each term's reward is [`BoundMachine::counterfactual`].
+///
+/// `#[non_exhaustive]`: a later version may add fields, so it is built with [`Counterfactual::new`] (or
+/// [`Default`], for a buffer) rather than a struct expression; every field stays public to read and set.
+/// To compare outcomes, compare the fields that matter to you (`reward`, `next_phase`, `termination`),
+/// since `==` compares every field, including those added later.
+///
+/// ```
+/// use reward_fsm::{Counterfactual, TerminalKind};
+///
+/// let expected = Counterfactual::new(1.0, 2, Some(TerminalKind::Terminated));
+/// assert_eq!((expected.rule, expected.terminal, expected.bonus), (None, None, 0.0));
+/// let buffer = vec![Counterfactual::default(); 4]; // for `evaluate_from_every_phase`
+/// # assert_eq!(buffer[0], Counterfactual::new(0.0, 0, None));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct Counterfactual {
     /// The total reward, as [`StepOutcome::reward`].
     pub reward: f64,
@@ -103,8 +125,10 @@ pub struct Counterfactual {
 }
 
 /// A counterfactual outcome with names and each term's reward: what the step given to the last
-/// [`BoundMachine::evaluate_from_every_phase`] would have given from one phase.
+/// [`BoundMachine::evaluate_from_every_phase`] would have given from one phase. Produced by the machine
+/// only; `#[non_exhaustive]`: a later version may add fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct CounterfactualOutcome<'a> {
     /// The total reward: `terms` summed, plus `bonus`, `terminal_reward` and `shaping`.
     pub reward: f64,
@@ -126,6 +150,24 @@ pub struct CounterfactualOutcome<'a> {
     pub termination: Option<Termination<'a>>,
 }
 
+impl Counterfactual {
+    /// An outcome with this total reward, next phase and kind of termination, in which no rule and no
+    /// terminal condition is named and the parts (`bonus`, `terminal_reward`, `shaping`) are 0. Set the
+    /// other public fields afterwards where they matter.
+    pub fn new(reward: f64, next_phase: usize, termination: Option<TerminalKind>) -> Self {
+        Counterfactual {
+            reward,
+            next_phase,
+            termination,
+            rule: None,
+            terminal: None,
+            bonus: 0.0,
+            terminal_reward: 0.0,
+            shaping: 0.0,
+        }
+    }
+}
+
 impl CounterfactualOutcome<'_> {
     /// Whether a `Terminated` condition would fire.
     pub fn terminated(&self) -> bool {
@@ -140,8 +182,10 @@ impl CounterfactualOutcome<'_> {
     }
 }
 
-/// Per-episode statistics, reset by [`BoundMachine::reset`].
+/// Per-episode statistics, reset by [`BoundMachine::reset`]. Produced by the machine (or
+/// [`Default`]); `#[non_exhaustive]`: a later version may add fields.
 #[derive(Debug, Clone, PartialEq, Default)]
+#[non_exhaustive]
 pub struct EpisodeStats {
     /// Steps taken.
     pub steps: u64,
@@ -214,6 +258,21 @@ impl BoundMachine {
                 format!("gamma must be in [0, 1], found {gamma}"),
             ));
         }
+        for (second, name) in names.iter().enumerate() {
+            let name = name.as_ref();
+            if let Some(first) = names[..second].iter().position(|n| n.as_ref() == name) {
+                return Err(Error::new(
+                    ErrorKind::DuplicateSignal,
+                    &def.origin,
+                    None,
+                    Some(format!("signal \"{name}\"")),
+                    format!(
+                        "the environment lists this signal twice, at indices {first} and {second} of the \
+                         names given to bind (each name must appear once)"
+                    ),
+                ));
+            }
+        }
         let mut signal_index = Vec::with_capacity(def.signals.len());
         for (declared, (name, _)) in def.signals.iter().enumerate() {
             match names.iter().position(|n| n.as_ref() == name) {
@@ -260,10 +319,7 @@ impl BoundMachine {
             ended: None,
             terms: vec![0.0; def.term_names.len()],
             counterfactuals: (0..def.phases.len())
-                .map(|p| Counterfactual {
-                    next_phase: p,
-                    ..Counterfactual::default()
-                })
+                .map(|p| Counterfactual::new(0.0, p, None))
                 .collect(),
             counterfactual_terms: vec![0.0; def.phases.len() * def.term_names.len()],
             stats: EpisodeStats::default(),
@@ -712,6 +768,9 @@ impl BoundMachine {
     /// if just entered: `steps_in_phase` = 1 and no dwell accumulated (a rule with dwell > 1 does not fire),
     /// with its potential on the previous step's signals as Phi(current) (0 before any step after a plain
     /// `reset`). The stateful helpers do not depend on the phase and are shared.
+    ///
+    /// Errors as [`Self::step`]: after a terminal condition has ended the episode it fails with
+    /// [`StepError::EpisodeOver`] until [`Self::reset`]; a wrong slice length leaves the machine unchanged.
     pub fn evaluate_from_every_phase(
         &mut self,
         values: &[f64],
@@ -729,6 +788,11 @@ impl BoundMachine {
         environment_terminated: bool,
         out: &mut [Counterfactual],
     ) -> Result<(), StepError> {
+        if let Some(t) = self.ended {
+            return Err(StepError::EpisodeOver {
+                terminal: self.terminal_label(t),
+            });
+        }
         if out.len() != self.num_phases() {
             return Err(StepError::PhaseSliceLength {
                 expected: self.num_phases(),

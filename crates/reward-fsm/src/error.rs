@@ -63,6 +63,8 @@ pub enum ErrorKind {
     ReferenceSyntax,
     /// A reference-format transition names a reward function that cannot be imported.
     UnknownRewardFunction,
+    /// The signal names given to bind list one name twice (at bind time).
+    DuplicateSignal,
 }
 
 impl Error {
