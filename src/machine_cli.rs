@@ -9,6 +9,8 @@ use serde::Serialize;
 
 use robobo_runner::{Error, Result};
 
+use crate::signals_csv::SignalsCsv;
+
 /// What `check` prints: the warnings (one line each, `file:line:column: context: warning: ...`) and the
 /// one-line summary. A machine that does not load is an error in the same `file:line:column` form.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,15 +70,6 @@ struct TraceRow<'a> {
     truncated: bool,
 }
 
-/// Reads one CSV cell as a signal value: a number, or `true` / `false`.
-fn cell_value(cell: &str) -> Option<f64> {
-    match cell {
-        "true" | "True" => Some(1.0),
-        "false" | "False" => Some(0.0),
-        _ => cell.parse().ok(),
-    }
-}
-
 /// Steps the machine at `machine_path` (RON, or the reference's `.txt`) through the rows of
 /// `signals_path` (a CSV whose header names the signals, one row per step) and returns the trace as CSV:
 /// per step the row, the episode and its step, the phase before and after, the reward, each term's
@@ -89,30 +82,10 @@ pub fn trace(machine_path: &Path, signals_path: &Path, options: &TraceOptions) -
         context: "trace".into(),
         cause,
     })?;
-    let file_error = |line: u64, column: usize, message: String| Error::File {
-        path: signals_path.to_path_buf(),
-        line: line as usize,
-        column,
-        message,
-    };
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(signals_path)
-        .map_err(|e| Error::Invalid(format!("{}: {e}", signals_path.display())))?;
-    let headers: Vec<String> = reader
-        .headers()
-        .map_err(|e| Error::Invalid(format!("{}: {e}", signals_path.display())))?
-        .iter()
-        .map(str::to_string)
-        .collect();
+    let mut signals = SignalsCsv::open(signals_path)?;
+    let headers = signals.headers().to_vec();
     let reset_column = match &options.reset_on {
-        Some(name) => Some(headers.iter().position(|h| h == name).ok_or_else(|| {
-            Error::Invalid(format!(
-                "{}: --reset-on {name:?}: no such column (columns: {})",
-                signals_path.display(),
-                headers.join(", ")
-            ))
-        })?),
+        Some(name) => Some(signals.column("--reset-on", name)?),
         None => None,
     };
     let mut bound = machine
@@ -151,34 +124,16 @@ pub fn trace(machine_path: &Path, signals_path: &Path, options: &TraceOptions) -
     let mut values = vec![0.0; headers.len()];
     let mut episode = 0;
     let mut row = 0;
-    let mut record = csv::StringRecord::new();
-    while reader
-        .read_record(&mut record)
-        .map_err(|e| Error::Invalid(format!("{}: {e}", signals_path.display())))?
-    {
+    while signals.next_row()? {
         row += 1;
-        let line = record.position().map_or(0, |p| p.line());
-        for (i, cell) in record.iter().enumerate() {
-            values[i] = cell_value(cell).ok_or_else(|| {
-                file_error(
-                    line,
-                    i + 1,
-                    format!(
-                        "column {:?}: {cell:?} is not a number (nor true/false)",
-                        headers[i]
-                    ),
-                )
-            })?;
-        }
+        signals.values(&mut values)?;
         let reset_here = reset_column.is_some_and(|c| values[c] != 0.0);
         if row == 1 || bound.has_ended() || (reset_here && bound.episode_step() > 0) {
             bound.reset();
             episode += 1;
         }
         let step = bound.episode_step() + 1;
-        let outcome = bound
-            .step(&values)
-            .map_err(|e| file_error(line, 1, e.to_string()))?;
+        let outcome = bound.step(&values).map_err(|e| signals.error(0, e.to_string()))?;
         let (fired, fired_kind) = match (outcome.termination, outcome.transition) {
             (Some(t), _) => (t.reason, "terminal"),
             (None, Some(t)) => (

@@ -10,6 +10,7 @@ use robobo_runner::{self as grid, CodeVersion, GridOptions, Shard, ShardSpec};
 
 mod machine_cli;
 mod repro_cli;
+mod signals_csv;
 
 /// The code this binary was built from: the crate version and the git commit (`build.rs`), as a grid
 /// slice's manifest records them.
