@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use robobo_compose::{Kind, Scenarios};
 use robobo_runner::{self as grid, CodeVersion, GridOptions, Shard, ShardSpec};
 
+mod learn_cli;
 mod machine_cli;
 mod repro_cli;
 mod signals_csv;
@@ -106,6 +107,15 @@ enum Command {
         #[arg(long, default_value_t = 0.99)]
         gamma: f64,
     },
+    /// Infer the smallest reward machine that explains a CSV of labelled, rewarded steps and write it as
+    /// RON (`.ron`) or in the reference's text format (`.txt`).
+    ///
+    /// The CSV is the one `trace` reads; the labels are its boolean columns (or `--labels`). Traced over
+    /// the same CSV (with the same `--reset-on`), the machine pays every row's reward (within
+    /// `--tolerance`) and ends the episodes exactly on the `--terminated` rows, and no machine with fewer
+    /// states does. Prints one line: the states, episodes, steps, labels and the time taken. On any error
+    /// nothing is written.
+    LearnMachine(learn_cli::LearnMachineArgs),
     /// Measure a crate's hot paths; prints one `name value unit` line per figure (medians).
     Bench {
         /// Which crate to measure.
@@ -353,6 +363,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             }
         }
+        Command::LearnMachine(args) => learn_cli::run_cli(&args)?,
         Command::Bench { target, runs } => {
             let figures = match target {
                 BenchTarget::Fsm => robobo_bench::fsm::run(runs)?,

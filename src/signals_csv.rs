@@ -14,6 +14,12 @@ pub fn cell_value(cell: &str) -> Option<f64> {
     }
 }
 
+/// Whether a cell reads as a boolean: `0`, `1` (or another spelling of those numbers, `1.0`), `true`,
+/// `false`, `True`, `False`.
+pub fn is_boolean(cell: &str) -> bool {
+    matches!(cell_value(cell), Some(v) if v == 0.0 || v == 1.0)
+}
+
 /// A signals CSV opened for reading, one row at a time. Errors name the file and, for a cell, its
 /// `file:line:column`.
 pub struct SignalsCsv {

@@ -2,6 +2,7 @@
 
 mod fuzz;
 mod grid;
+mod learn_machine;
 mod located;
 mod merge;
 mod report;
