@@ -1,11 +1,13 @@
 //! robobo-lab from Python: the native module `robobo_lab._native` behind the pure-Python package
 //! `robobo_lab` (python/robobo_lab). It exposes a task composed with a reward machine (robobo-compose's
 //! composition, through [`compose`]), a vector of them stepped on a thread pool with the GIL released, and
-//! reward-fsm's machines on their own, for any environment, and the course's simulated Robobo on robobo-sim
+//! reward-fsm's machines on their own, for any environment, the smallest machine that explains labelled
+//! episodes (reward-inference, through [`learn`]), and the course's simulated Robobo on robobo-sim
 //! ([`robobo`]). The Gymnasium classes are the Python layer's.
 
 mod compose;
 mod env;
+mod learn;
 mod machine;
 mod robobo;
 mod vector;
@@ -88,6 +90,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<vector::NativeVectorEnv>()?;
     m.add_class::<machine::RewardMachine>()?;
     m.add_class::<machine::MachineStep>()?;
+    m.add_function(wrap_pyfunction!(learn::learn_machine, m)?)?;
     m.add_class::<robobo::NativeRobobo>()?;
     m.add_function(wrap_pyfunction!(robobo::course_ir_layout, m)?)?;
     m.add_function(wrap_pyfunction!(robobo::ir_sensor_poses, m)?)?;

@@ -292,7 +292,8 @@ impl RewardMachine {
 }
 
 impl RewardMachine {
-    fn of(machine: Machine) -> Self {
+    /// The machine, not yet bound.
+    pub(crate) fn of(machine: Machine) -> Self {
         RewardMachine {
             machine,
             bound: None,

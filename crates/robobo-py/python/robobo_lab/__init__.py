@@ -9,9 +9,12 @@
   than real time.
 - ``robobo_lab.RewardMachine`` and ``robobo_lab.wrappers.RewardMachineWrapper``: reward machines
   (reward-fsm) for any Gymnasium env.
+- ``robobo_lab.learn_machine(episodes)``: the reward machine with the fewest states that explains
+  episodes of ``(labels, reward[, terminated])`` steps (reward-inference), as a ``RewardMachine``.
 
-The simulator, the reward machines and their composition are the Rust crates' own (robobo-sim,
-reward-fsm, and the root package's ``ShapedTask``); nothing of them is re-implemented here.
+The simulator, the reward machines, their inference and their composition are the Rust crates' own
+(robobo-sim, reward-fsm, reward-inference, and robobo-compose's ``ShapedTask``); nothing of them is
+re-implemented here.
 """
 
 from ._native import (
@@ -19,6 +22,7 @@ from ._native import (
     RewardMachine,
     RewardMachineError,
     ShapedEnv,
+    learn_machine,
     reward_names,
     task_names,
 )
@@ -30,6 +34,7 @@ __all__ = [
     "RewardMachineError",
     "ShapedEnv",
     "SimulationRobobo",
+    "learn_machine",
     "reward_names",
     "task_names",
     "env_id",
