@@ -165,3 +165,12 @@ def test_malformed_arguments_are_type_and_value_errors_naming_the_step():
     with pytest.raises(TypeError):
         robobo_lab.learn_machine(A_THEN_B, None, 3)  # the options are keyword-only
 
+
+def test_the_readme_example_prints_what_its_comments_say(capsys):
+    from conftest import HERE
+
+    text = (HERE.parent / "README.md").read_text()
+    section = text.split("## A reward machine learned from episodes", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == "2 ['u0', 'u1']\n1.0 True\n"
