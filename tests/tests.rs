@@ -3,6 +3,7 @@
 mod cli_reference;
 mod fuzz;
 mod grid;
+mod learn_machine;
 mod located;
 mod merge;
 mod report;
