@@ -14,7 +14,7 @@
 //!   Adam as single loops; `generic_kernel_step` the same step on candle's `gemm` kernel called
 //!   directly into reused buffers (the path before the fused kernel), measured alternately with it.
 //! - `gflops` and `of_peak`: [`Dqn::update_flops`] (the dense layers' products, 9.40 MFLOP per
-//!   update here) times updates per second, and its fraction of one core's FP32 peak ([`Peak`]:
+//!   update here) times updates per second, and its fraction of one core's FP32 peak (`Peak`:
 //!   detected SIMD width and FMA, an assumed 2 FMA units, the nominal clock); `cpu_fp32_measured_peak`
 //!   and `of_measured_peak`: the same against the core's measured throughput in a loop of independent
 //!   fused multiply-adds on the fused kernel's vectors ([`agent::fma_probe`]: AVX-512, else AVX2), both

@@ -1,9 +1,9 @@
 //! robobo-lab from Python: the native module `robobo_lab._native` behind the pure-Python package
 //! `robobo_lab` (python/robobo_lab). It exposes a task composed with a reward machine (robobo-compose's
-//! composition, through [`compose`]), a vector of them stepped on a thread pool with the GIL released, and
+//! composition, in `src/compose.rs`), a vector of them stepped on a thread pool with the GIL released, and
 //! reward-fsm's machines on their own, for any environment, the smallest machine that explains labelled
-//! episodes (reward-inference, through [`learn`]), and the course's simulated Robobo on robobo-sim
-//! ([`robobo`]). The Gymnasium classes are the Python layer's.
+//! episodes (reward-inference, in `src/learn.rs`), and the course's simulated Robobo on robobo-sim
+//! (`src/robobo.rs`). The Gymnasium classes are the Python layer's.
 
 mod compose;
 mod env;

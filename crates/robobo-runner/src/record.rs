@@ -10,7 +10,7 @@ use robobo_compose::EpisodeSummary;
 ///
 /// The layout is wide: the fixed columns of [`EpisodeRow::FIXED_COLUMNS`], then one `term_<name>` column
 /// per reward term and one `phase_steps_<name>` column per phase, in the machine's order (see
-/// [`episode_header`]). `machine_return`, the machine's exact shaped return, is the sum of the `term_*`
+/// `episode_header`). `machine_return`, the machine's exact shaped return, is the sum of the `term_*`
 /// columns and `bonus`, `terminal_reward` and `shaping` (to rounding); `shaped_return` is what the agent
 /// learned from, the same rewards as `f32` summed in `f64`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
