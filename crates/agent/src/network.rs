@@ -242,7 +242,7 @@ pub(crate) fn forward(arch: &Architecture, params: &[f32], acts: &mut Activation
 }
 
 /// Zeroes the gradient where the ReLU's output `h` was zero. A branch-free select, so the loop
-/// vectorises (a branch per element cost a third of the backward pass).
+/// vectorises (a branch per element costs about a third of the backward pass).
 fn relu_backward(grad: &mut [f32], h: &[f32]) {
     for (g, &h) in grad.iter_mut().zip(h) {
         *g = if h > 0.0 { *g } else { 0.0 };

@@ -50,7 +50,7 @@ pub struct LearningCurvePlots {
     /// each score, a line per reward function.
     pub performance_profiles: PathBuf,
     /// `dir/plots/q_scale.png`: per task, the median over seeds of max-Q per training episode, a line
-    /// per reward function, on a symmetric log axis; `None` when no run measured it (older grids).
+    /// per reward function, on a symmetric log axis; `None` when no run measured it.
     pub q_scale: Option<PathBuf>,
 }
 

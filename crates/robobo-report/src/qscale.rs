@@ -1,6 +1,6 @@
 //! The Q-values' scale per cell: the median over seeds of each run's `max_q` (the mean over its probe set
 //! of the online network's largest Q-value, measured after every training episode), so that a diverging
-//! learner shows in every grid. Runs without the measurement (older grids) are left out.
+//! learner shows in every grid. Runs without the measurement are left out.
 
 use super::runs::{RunSeries, group_by_cell};
 use super::stats::median;

@@ -25,7 +25,7 @@ pub struct RunSeries {
     /// Where the run's wall time went, when the runner measured it.
     pub time: Option<TimeBreakdown>,
     /// The Q-values' scale after each training episode (the mean max-Q over the run's probe set; `None`
-    /// where it was not finite); empty when the runner did not measure it (older grids).
+    /// where it was not finite); empty when the run's results have none.
     pub max_q: Vec<Option<f64>>,
 }
 

@@ -235,7 +235,7 @@ pub struct Summary {
     pub bootstrap_seed: u64,
     /// Where the time went, per cell with a measured breakdown (empty when no run has one).
     pub time: Vec<CellTime>,
-    /// The Q-values' scale, per cell whose runs measured it (empty for older grids).
+    /// The Q-values' scale, per cell whose runs measured it (empty when no run measured it).
     pub q_scale: Vec<super::qscale::CellQScale>,
 }
 

@@ -20,7 +20,7 @@ pub struct CellTime {
     pub task: String,
     /// The reward function.
     pub reward: String,
-    /// The runs whose breakdown is summed (runs written before breakdowns existed have none).
+    /// The runs whose breakdown is summed (a run whose results have no `time` is not counted).
     pub runs: usize,
     /// The sum.
     pub time: TimeBreakdown,

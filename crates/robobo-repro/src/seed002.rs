@@ -116,7 +116,7 @@ pub struct LossRow {
     /// Median over seeds of the mean loss over episodes 191-200.
     pub loss_200: Option<f64>,
     /// Median over seeds of the mean max-Q (the `max_q` column: the online network's mean max-Q over
-    /// the run's probe set) over episodes 41-50; empty for grids written before the column existed.
+    /// the run's probe set) over episodes 41-50; `None` for grids whose `episodes.csv` has no `max_q` column.
     pub max_q_50: Option<f64>,
     /// The same over episodes 91-100.
     pub max_q_100: Option<f64>,

@@ -170,11 +170,11 @@ pub struct EpisodeFigures {
     pub shaped_return: f64,
     /// The mean training loss (NaN when no update happened).
     pub mean_loss: f64,
-    /// The online network's mean max-Q over the probe set; absent (or empty) in grids written before
-    /// the column existed.
+    /// The online network's mean max-Q over the probe set; `None` when the file has no such column or
+    /// the cell is empty.
     #[serde(default)]
     pub max_q: Option<f64>,
-    /// The TD targets' scale; absent in older grids.
+    /// The TD targets' scale; `None` when the file has no such column or the cell is empty.
     #[serde(default)]
     pub td_target: Option<f64>,
 }
@@ -239,7 +239,7 @@ pub struct RunResult {
     #[serde(default)]
     pub time: Option<robobo_report::TimeBreakdown>,
     /// The Q-scale after each training episode (`max_q` of `episodes.csv`; `null` where it was not
-    /// finite); empty in results written before it was measured.
+    /// finite); empty when the results file has no `max_q`.
     #[serde(default)]
     pub max_q: Vec<Option<f64>>,
     /// The task kind's secondary metric's name and unit, for a kind that has one (explore:

@@ -345,7 +345,7 @@ impl Env {
         Ok(())
     }
 
-    /// With `on`, sensing no longer renders the camera: the camera image, its features (and so the
+    /// With `on`, sensing does not render the camera: the camera image, its features (and so the
     /// `green_*`/`red_*` signals and camera observation parts) keep the last frame until
     /// [`Env::render_camera_now`]. For a caller that looks at the camera only now and then (robobo-py's
     /// `SimulationRobobo`, whose `read_image_front` renders); off by default, and the tasks never use it.

@@ -452,12 +452,12 @@ fn no_tunnelling_through_walls_at_full_speed_over_100000_steps() {
     eprintln!("deepest wall penetration {:.2} mm", deepest * 1000.0);
 }
 
-/// The length of the signal table when the golden digests of avoid, collect and push_home were pinned;
-/// signals appended since (seed 001's contact and wall signals) are covered by the touch digests.
+/// How many leading signals the golden digests of avoid, collect and push_home hash; the signals after
+/// them (seed 001's contact and wall signals) are covered by the touch digests.
 const PINNED_SIGNALS: usize = 40;
 
-/// The length of the signal table when the touch tasks' digests (and the pixel tasks') were pinned;
-/// the coverage signals appended since (`cells_visited`, `new_cells`) are covered by the explore digest.
+/// How many leading signals the touch tasks' digests (and the pixel tasks') hash; the coverage signals
+/// after them (`cells_visited`, `new_cells`) are covered by the explore digest.
 const TOUCH_PINNED_SIGNALS: usize = 44;
 
 /// FNV-1a over the bits of every observation and of the first `signals` signals of a seeded run.
