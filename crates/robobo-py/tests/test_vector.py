@@ -62,3 +62,14 @@ def test_make_vec_and_bad_actions():
         vec.step(np.zeros(3))
     with pytest.raises(ValueError, match="out of range|action"):
         vec.step(np.array([0, 99, 0]))
+
+
+def test_reset_without_a_seed_draws_the_episodes():
+    vec = robobo_lab.VectorEnv("collect", num_envs=2, reward="observation")
+    obs, _ = vec.reset()
+    assert obs.shape == (2, vec.single_observation_space.shape[0])
+    # Seeded, the draws of a later unseeded reset are the same from the same seed.
+    vec.reset(seed=3)
+    again = robobo_lab.VectorEnv("collect", num_envs=2, reward="observation")
+    again.reset(seed=3)
+    assert np.array_equal(vec.reset()[0], again.reset()[0])

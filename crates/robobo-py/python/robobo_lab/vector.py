@@ -55,7 +55,7 @@ class VectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         if seed is None:
-            seeds = [int(s) for s in self._np_random.integers(0, 2**63, size=self.num_envs)]
+            seeds = [int(s) for s in self.np_random.integers(0, 2**63, size=self.num_envs)]
         elif isinstance(seed, int):
             self._np_random, _ = gym.utils.seeding.np_random(seed)
             seeds = [seed + i for i in range(self.num_envs)]
