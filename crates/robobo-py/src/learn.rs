@@ -70,33 +70,47 @@ fn step(item: &Bound<'_, PyAny>, at: &str) -> PyResult<Step> {
     })
 }
 
-/// The reward machine with the fewest states that explains ``episodes``: stepped from its initial
-/// phase through every episode, it pays each step's reward and ends (``terminated``) exactly on the
-/// steps marked terminated.
+/// The reward machine with the fewest states that explains labelled episodes.
 ///
-/// ``episodes`` is a list of episodes, each a list of steps ``(labels, reward)`` or
-/// ``(labels, reward, terminated)``: ``labels`` an iterable of the names of the labels that held on
-/// the step (``["a"]``, ``{"a", "b"}``, ``()``), ``reward`` the reward it paid, ``terminated`` whether
-/// the task ended the episode on it (only an episode's last step can be; an episode without it is a
-/// recording that stopped). ``labels`` is the list of label names, in the order of the machine's
-/// signals; by default every name that occurs in the episodes, sorted.
+/// Stepped from its initial phase through every episode, the machine pays each step's reward and ends
+/// (``terminated``) exactly on the steps marked terminated. Sizes from a lower bound up to
+/// ``max_states`` are tried in turn, a SAT problem each (reward-inference), with the GIL released.
 ///
-/// Sizes from a lower bound up to ``max_states`` are tried in turn (a SAT problem each); rewards within
-/// ``tolerance`` (absolute below 1 in magnitude, relative above) are one reward, and the machine pays
-/// the smallest of them. ``time_limit`` bounds the search, in seconds (``None``: no limit).
+/// Args:
+///     episodes (Iterable[Iterable[tuple]]): The episodes, each an iterable of steps
+///         ``(labels, reward)`` or ``(labels, reward, terminated)`` (tuples or lists): ``labels`` an
+///         iterable of the names of the labels that held on the step (``["a"]``, ``{"a", "b"}``,
+///         ``()``), ``reward`` the reward it paid (float), ``terminated`` whether the task ended the
+///         episode on it (only an episode's last step can be; an episode without it is a recording
+///         that stopped).
+///     labels (Sequence[str] | None): The label names, in the order of the machine's signals; None
+///         takes every name that occurs in the episodes, sorted.
+///     max_states (int): The largest number of states to try.
+///     tolerance (float): Rewards within it are one reward (absolute below 1 in magnitude, relative
+///         above), and the machine pays the smallest of them.
+///     time_limit (float | None): A bound on the search, in seconds of wall time; None for no limit.
 ///
-/// The result is a :class:`RewardMachine` with phases ``u0`` (initial) to ``u<n-1>`` and one signal
-/// per label: bind it to the label names (``machine.bind(machine.signal_names)``) and step it with
-/// 1.0 for a label that holds and 0.0 for one that does not, or pass it to
-/// ``robobo_lab.wrappers.RewardMachineWrapper``. A label set the episodes never read in a phase stays
-/// there.
+/// Returns:
+///     RewardMachine: Phases ``u0`` (initial) to ``u<n-1>`` and one signal per label, not yet bound.
+///     Bind it to the label names (``machine.bind(machine.signal_names)``) and step it with 1.0 for
+///     a label that holds and 0.0 for one that does not, or pass it to
+///     ``robobo_lab.wrappers.RewardMachineWrapper``. Labels are matched as exact sets; a label set
+///     the episodes never show in a phase stays in that phase.
 ///
-/// Raises :class:`RewardMachineError` (a ``ValueError``) when no machine is found, with
-/// reward-inference's message: episodes that contradict each other (the same labels, different rewards
-/// or ends; episodes and steps numbered from 0), a label not in ``labels``, no step at all, no machine
-/// within ``max_states`` or the time limit (with the largest size tried), ``max_states`` 0. A step of
-/// the wrong shape or type raises ``TypeError`` or ``ValueError`` naming it as ``episodes[e][s]``; a
-/// negative or non-finite ``tolerance`` or ``time_limit`` raises ``ValueError``.
+/// Raises:
+///     RewardMachineError: No machine is found, with reward-inference's message: episodes that
+///         contradict each other (the same labels, different rewards or ends; episodes and steps
+///         numbered from 0), a label not in ``labels``, no step at all, no machine within
+///         ``max_states`` or ``time_limit`` (with the largest size tried), or ``max_states`` 0.
+///     TypeError: A step, its labels or its reward has the wrong type; the message names the step as
+///         ``episodes[e][s]``.
+///     ValueError: A step has not 2 or 3 items (named as ``episodes[e][s]``), or ``tolerance`` or
+///         ``time_limit`` is negative or not finite.
+///
+/// Example:
+///     episodes = [[(["a"], 0.0), (["b"], 1.0, True)], [(["b"], 0.0), (["a"], 0.0), ([], 0.0)]]
+///     machine = learn_machine(episodes)          # labels ["a", "b"]
+///     machine.bind(machine.signal_names)
 #[pyfunction]
 #[pyo3(signature = (episodes, labels = None, *, max_states = 10, tolerance = 1e-9, time_limit = None))]
 pub fn learn_machine(

@@ -22,7 +22,13 @@ create_exception!(
     _native,
     RewardMachineError,
     PyValueError,
-    "A reward machine's error: its message names the file, line and column, and the phase, rule or field at fault."
+    concat!(
+        "A reward machine's error (a ``ValueError``).\n\n",
+        "Raised when a machine file does not parse or validate, when binding misses a signal the\n",
+        "machine reads, when a step's signal values are NaN or infinite, and when ``learn_machine``\n",
+        "finds no machine. Its message names the file, line and column, and the phase, rule or field\n",
+        "at fault."
+    )
 );
 
 /// A [`compose::Failure`] as the Python exception it stands for.
@@ -33,23 +39,47 @@ pub(crate) fn raise(failure: compose::Failure) -> PyErr {
     }
 }
 
-/// The arena task names known to the module (built in, and `./scenarios/tasks/*.ron`).
+/// The names of the arena tasks that ``ShapedEnv``, ``NativeVectorEnv`` and ``NativeRobobo`` accept.
+///
+/// Returns:
+///     list[str]: The built-in task names and those of ``./scenarios/tasks/*.ron`` (relative to the
+///     current directory, a local file overriding a built-in one of the same name), sorted.
 #[pyfunction]
 fn task_names() -> Vec<String> {
     compose::task_names()
 }
 
-/// The reward machine names known to the module (built in, and `./scenarios/rewards/*.ron`).
+/// The names of the reward machines that ``RewardMachine.load`` and the envs accept.
+///
+/// Returns:
+///     list[str]: The built-in machine names and those of ``./scenarios/rewards/*.ron`` (relative to
+///     the current directory, a local file overriding a built-in one of the same name), sorted.
 #[pyfunction]
 fn reward_names() -> Vec<String> {
     compose::reward_names()
 }
 
-/// The native rate of the composed env (steps per second), for the speed benchmark: `steps` steps of
-/// `task` with `reward` on the calling thread with the GIL released, actions drawn uniformly at random (a
-/// ChaCha8 stream seeded with `seed`: the same distribution as the benchmark's Python loops, so the
-/// robot collides and sees as often), resetting with seed `seed + k` after episode `k`; no Python in the
-/// loop.
+/// The composed env's native rate, for the speed benchmark.
+///
+/// Steps ``task`` with ``reward`` ``steps`` times on the calling thread with the GIL released, with
+/// actions drawn uniformly at random (a ChaCha8 stream seeded with ``seed``: the same distribution as
+/// the benchmark's Python loops, so the robot collides and sees as often), resetting with seed
+/// ``seed + k`` after episode ``k``; no Python runs in the loop.
+///
+/// Args:
+///     task (str): An arena task name (see ``task_names``) or a path to a task ``.ron`` file.
+///     reward (str): A reward machine name (see ``reward_names``) or a path to a ``.ron`` or
+///         reference-format ``.txt`` machine.
+///     steps (int): The number of steps to time.
+///     seed (int): The first episode's seed and the action stream's seed.
+///
+/// Returns:
+///     float: Steps per second of wall time.
+///
+/// Raises:
+///     RewardMachineError: The machine does not load or bind to the task's signals.
+///     ValueError: An unknown task or machine name (the message lists the valid ones) or a task file
+///         that does not load.
 #[pyfunction]
 #[pyo3(signature = (task, reward, steps, seed = 0))]
 fn native_steps_per_second(
@@ -80,6 +110,14 @@ fn native_steps_per_second(
     .map_err(raise)
 }
 
+/// The native part of ``robobo_lab``, written in Rust.
+///
+/// ``ShapedEnv`` is one arena task composed with a reward machine, ``NativeVectorEnv`` many of them
+/// stepped on a thread pool, ``RewardMachine`` a reward machine for any environment, ``learn_machine``
+/// the smallest machine that explains labelled episodes, and ``NativeRobobo`` the learning-machines
+/// course's simulated Robobo. The pure-Python package wraps them as Gymnasium environments
+/// (``robobo_lab.RoboboEnv``, ``robobo_lab.VectorEnv``) and as the course's interface
+/// (``robobo_lab.SimulationRobobo``); use those unless you need the raw arrays.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RewardMachineError", m.py().get_type::<RewardMachineError>())?;

@@ -36,40 +36,43 @@ macro_rules! machine_step {
     }};
 }
 
-/// What one step of a machine gave (or, from `counterfactuals`, would have given from one phase).
+/// What one step of a ``RewardMachine`` gave, or from ``counterfactuals`` would give from one phase.
+///
+/// Returned by ``RewardMachine.step`` and ``RewardMachine.counterfactuals``; read-only, and not built
+/// from Python. ``reward == sum(terms.values()) + bonus + terminal_reward + shaping``.
 #[pyclass(module = "robobo_lab._native", get_all, frozen)]
 pub struct MachineStep {
-    /// The total reward: the terms, plus bonus, terminal reward and shaping.
+    /// float: The total reward: the terms, plus ``bonus``, ``terminal_reward`` and ``shaping``.
     reward: f64,
-    /// The phase the step started in (whose terms were paid).
+    /// str: The phase the step started in (whose terms were paid).
     phase: String,
-    /// The phase after the step.
+    /// str: The phase after the step.
     next_phase: String,
-    /// The index of `phase`.
+    /// int: The index of ``phase`` in ``RewardMachine.phase_names``.
     phase_index: usize,
-    /// The index of `next_phase`.
+    /// int: The index of ``next_phase`` in ``RewardMachine.phase_names``.
     next_phase_index: usize,
-    /// Whether a `Terminated` condition fired.
+    /// bool: Whether a ``Terminated`` condition fired (the episode ends; do not bootstrap).
     terminated: bool,
-    /// Whether a `Truncated` condition fired.
+    /// bool: Whether a ``Truncated`` condition fired (the episode ends; bootstrap).
     truncated: bool,
-    /// The rule that fired, if any.
+    /// str | None: The name of the transition rule that fired, or None.
     transition: Option<String>,
-    /// The terminal condition that fired, if any.
+    /// str | None: The reason of the terminal condition that fired, or None.
     termination: Option<String>,
-    /// The fired rule's bonus plus the entered phase's on-enter bonus.
+    /// float: The fired rule's bonus plus the entered phase's on-enter bonus.
     bonus: f64,
-    /// The terminal condition's reward.
+    /// float: The terminal condition's reward (0.0 when none fired).
     terminal_reward: f64,
-    /// The potential-based shaping.
+    /// float: The potential-based shaping, ``gamma * phi(next) - phi(current)``.
     shaping: f64,
-    /// Each term's reward, `(name, value)` in the machine's term order (see `terms`).
+    /// list[tuple[str, float]]: Each term's reward as ``(name, value)``, in the machine's term order.
     term_rewards: Vec<(String, f64)>,
 }
 
 #[pymethods]
 impl MachineStep {
-    /// Each term's reward as a dict `{name: value}`.
+    /// dict[str, float]: Each term's reward, ``{name: value}`` (a new dict on every read).
     #[getter]
     fn terms<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let terms = PyDict::new(py);
@@ -93,8 +96,18 @@ impl MachineStep {
     }
 }
 
-/// A reward machine (reward-fsm) for any environment: `load` it, `bind` it to the environment's signal
-/// names, then `reset` and `step` it with each step's signal values.
+/// A reward machine (reward-fsm) for any environment.
+///
+/// Get one with ``RewardMachine.load`` (a file or a built-in name), ``RewardMachine.from_str`` (RON
+/// text) or ``learn_machine``; ``bind`` it to the environment's signal names, then ``reset`` it at the
+/// start of each episode and ``step`` it with each step's signal values. A step's values are a 1-D
+/// float array or a sequence of floats in the bound names' order, or a dict ``{name: value}`` that has
+/// every bound name. ``robobo_lab.wrappers.RewardMachineWrapper`` does this for a Gymnasium env.
+///
+/// Example:
+///     machine = RewardMachine.load("state_machine").bind(env_signal_names)
+///     machine.reset(first_values)
+///     step = machine.step(values)   # step.reward, step.terminated, step.terms, ...
 #[pyclass(module = "robobo_lab._native")]
 pub struct RewardMachine {
     machine: Machine,
@@ -161,15 +174,37 @@ impl RewardMachine {
 
 #[pymethods]
 impl RewardMachine {
-    /// The machine `path_or_name`: a `.ron` file, a reference-format `.txt` file, or a name of a built-in
-    /// machine (`observation`, `state_machine`, ...). Errors name the file, line and column.
+    /// Loads a machine from a file or by name.
+    ///
+    /// Args:
+    ///     path_or_name (str): A ``.ron`` file, a reference-format ``.txt`` file, or the name of a
+    ///         built-in machine or of one in ``./scenarios/rewards`` (see ``reward_names``).
+    ///
+    /// Returns:
+    ///     RewardMachine: The machine, not yet bound.
+    ///
+    /// Raises:
+    ///     RewardMachineError: The file does not parse or validate; the message names the file, line
+    ///         and column.
+    ///     ValueError: An unknown name (the message lists the valid ones) or an unreadable file.
     #[staticmethod]
     fn load(path_or_name: &str) -> PyResult<Self> {
         let machine = compose::load_machine(path_or_name).map_err(raise)?;
         Ok(Self::of(machine))
     }
 
-    /// The machine written in RON in `source`; `origin` names it in errors.
+    /// Parses a machine written in RON.
+    ///
+    /// Args:
+    ///     source (str): The machine's RON text, as in a ``.ron`` file.
+    ///     origin (str): What error messages call the text, in place of a file name.
+    ///
+    /// Returns:
+    ///     RewardMachine: The machine, not yet bound.
+    ///
+    /// Raises:
+    ///     RewardMachineError: The text does not parse or validate; the message names ``origin``, the
+    ///         line and the column.
     #[staticmethod]
     #[pyo3(signature = (source, origin = "<string>"))]
     fn from_str(source: &str, origin: &str) -> PyResult<Self> {
@@ -178,9 +213,20 @@ impl RewardMachine {
         ))
     }
 
-    /// Binds the machine to an environment's signal names (in the order `step` gets values; it may name
-    /// more signals than the machine reads, but must name all it reads), with discount `gamma` for
-    /// potential-based shaping. Returns the machine itself, reset.
+    /// Binds the machine to an environment's signal names, and resets it.
+    ///
+    /// Args:
+    ///     signal_names (Sequence[str]): The environment's signal names, in the order ``step`` gets
+    ///         values in; they may include signals the machine does not read, but must include every
+    ///         one it reads (``signal_names``), each once.
+    ///     gamma (float): The learner's discount, for potential-based shaping.
+    ///
+    /// Returns:
+    ///     RewardMachine: The machine itself, so that ``RewardMachine.load(p).bind(names)`` chains.
+    ///
+    /// Raises:
+    ///     RewardMachineError: A signal the machine reads is missing, or a name is listed twice.
+    ///     TypeError: ``signal_names`` is a ``str`` or not a sequence of ``str``.
     #[pyo3(signature = (signal_names, gamma = 0.99))]
     fn bind(
         mut slf: PyRefMut<'_, Self>,
@@ -193,8 +239,17 @@ impl RewardMachine {
         Ok(slf)
     }
 
-    /// Starts an episode in the initial phase. With `values` (the environment's reset signals), `prev`,
-    /// `delta` and the first potential are computed on them.
+    /// Starts an episode in the initial phase.
+    ///
+    /// Args:
+    ///     values (numpy.ndarray | Sequence[float] | dict[str, float] | None): The environment's signal
+    ///         values at the reset, as ``step`` takes them; the machine's ``prev`` and ``delta`` and the
+    ///         first potential are computed from them. None starts without them.
+    ///
+    /// Raises:
+    ///     ValueError: The machine is not bound, or ``values`` has the wrong length or lacks a name.
+    ///     TypeError: ``values`` is not an array, a sequence of floats or a dict.
+    ///     RewardMachineError: A value is NaN or infinite.
     #[pyo3(signature = (values = None))]
     fn reset(&mut self, values: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         match values {
@@ -207,8 +262,21 @@ impl RewardMachine {
         Ok(())
     }
 
-    /// One step with this step's signal values: a `MachineStep` (reward, phases, terminated, truncated,
-    /// each term's reward). NaN or infinite values raise `RewardMachineError`.
+    /// Steps the machine with one environment step's signal values.
+    ///
+    /// Args:
+    ///     values (numpy.ndarray | Sequence[float] | dict[str, float]): The signal values after the
+    ///         environment's step: a 1-D array or a sequence in the bound names' order, or a dict that
+    ///         has every bound name.
+    ///
+    /// Returns:
+    ///     MachineStep: The reward, the phase before and after, whether the machine terminated or
+    ///     truncated the episode, and each term's reward.
+    ///
+    /// Raises:
+    ///     ValueError: The machine is not bound, or ``values`` has the wrong length or lacks a name.
+    ///     TypeError: ``values`` is not an array, a sequence of floats or a dict.
+    ///     RewardMachineError: A value is NaN or infinite, or the episode has already ended.
     fn step(&mut self, values: &Bound<'_, PyAny>) -> PyResult<MachineStep> {
         let v = self.values(values)?;
         let (bound, _) = self.bound()?;
@@ -218,9 +286,21 @@ impl RewardMachine {
         Ok(machine_step!(&machine, o))
     }
 
-    /// What a step with `values` would give from every phase (counterfactual experience, CRM): one
-    /// `MachineStep` per phase, in phase order. Call it before `step` with the same values; it does not
-    /// change the machine.
+    /// What a step with ``values`` would give from every phase (counterfactual experience, CRM).
+    ///
+    /// Call it before ``step`` with the same values; it does not change the machine.
+    ///
+    /// Args:
+    ///     values (numpy.ndarray | Sequence[float] | dict[str, float]): As ``step`` takes them.
+    ///
+    /// Returns:
+    ///     list[MachineStep]: One per phase, in phase order: the step as if the machine were in that
+    ///     phase.
+    ///
+    /// Raises:
+    ///     ValueError: The machine is not bound, or ``values`` has the wrong length or lacks a name.
+    ///     TypeError: ``values`` is not an array, a sequence of floats or a dict.
+    ///     RewardMachineError: A value is NaN or infinite, or the episode has already ended.
     fn counterfactuals(&mut self, values: &Bound<'_, PyAny>) -> PyResult<Vec<MachineStep>> {
         let v = self.values(values)?;
         let mut out = std::mem::take(&mut self.counterfactuals);
@@ -238,7 +318,13 @@ impl RewardMachine {
         steps
     }
 
-    /// The one-hot phase (float32 list of `num_phases` entries) after the last step.
+    /// The current phase, one-hot.
+    ///
+    /// Returns:
+    ///     list[float]: ``num_phases`` entries, 1.0 at the current phase's index and 0.0 elsewhere.
+    ///
+    /// Raises:
+    ///     ValueError: The machine is not bound.
     fn phase_one_hot(&mut self) -> PyResult<Vec<f32>> {
         let (bound, _) = self.bound()?;
         let mut out = vec![0.0f32; bound.num_phases()];
@@ -246,37 +332,37 @@ impl RewardMachine {
         Ok(out)
     }
 
-    /// The current phase's name (bound machines only).
+    /// str: The current phase's name. Reading it raises ``ValueError`` before ``bind``.
     #[getter]
     fn phase(&mut self) -> PyResult<String> {
         Ok(self.bound()?.0.phase_name().to_string())
     }
 
-    /// The machine's name.
+    /// str: The machine's name (the ``name`` in its file).
     #[getter]
     fn name(&self) -> &str {
         self.machine.name()
     }
 
-    /// The signals the machine reads.
+    /// list[str]: The signals the machine reads, the names ``bind`` must include.
     #[getter]
     fn signal_names(&self) -> Vec<String> {
         self.machine.signal_names().map(str::to_string).collect()
     }
 
-    /// The phase names, in index order.
+    /// list[str]: The phase names, in index order (an episode starts in the file's ``initial`` phase).
     #[getter]
     fn phase_names(&self) -> Vec<String> {
         self.machine.phase_names().map(str::to_string).collect()
     }
 
-    /// The number of phases.
+    /// int: The number of phases.
     #[getter]
     fn num_phases(&self) -> usize {
         self.machine.num_phases()
     }
 
-    /// The reward terms' names.
+    /// list[str]: The reward terms' names, in the order of ``MachineStep.term_rewards``.
     #[getter]
     fn term_names(&self) -> Vec<String> {
         self.machine.term_names().to_vec()

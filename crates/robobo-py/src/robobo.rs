@@ -43,7 +43,22 @@ enum State {
     Paused,
 }
 
-/// One simulated Robobo in one arena task, stepped by the course interface's calls.
+/// One simulated Robobo in one arena task, driven by the course interface's calls.
+///
+/// The state and computations behind ``robobo_lab.SimulationRobobo``, which converts to and from the
+/// course's data classes; use that class unless you need the raw tuples. Units are the course's:
+/// wheel speeds -100..100, durations in ms (``sleep``: s), phone pan and tilt in degrees, positions in
+/// m, the world orientation in rad. The IR sensors use the course's 16-ray layout (``course_ir_layout``),
+/// not the task's own. Like CoppeliaSim, it starts stopped.
+///
+/// Args:
+///     task (str): An arena task name (see ``task_names``) or a path to a task ``.ron`` file.
+///     seed (int): The episode's seed (0..2**64-1): the arena's layout and the robot's start.
+///
+/// Raises:
+///     ValueError: An unknown task name (the message lists the valid ones) or a task file that does not
+///         load.
+///     OverflowError: ``seed`` is negative or does not fit 64 bits.
 #[pyclass(module = "robobo_lab._native", unsendable)]
 pub struct NativeRobobo {
     env: Env,
@@ -152,8 +167,7 @@ impl NativeRobobo {
 
 #[pymethods]
 impl NativeRobobo {
-    /// The arena task `task` (a name or a `.ron` path) with the course's IR layout ([`COURSE_IR`]), its
-    /// episode `seed`, stopped (call `play_simulation`, as in CoppeliaSim).
+    /// Builds the robot in ``task``'s episode ``seed``, stopped; see the class's documentation.
     #[new]
     #[pyo3(signature = (task = "collect", seed = 0))]
     fn new(task: &str, seed: u64) -> PyResult<Self> {
@@ -175,54 +189,77 @@ impl NativeRobobo {
         Ok(robobo)
     }
 
-    /// The task's name.
+    /// str: The task's name (the name in its file, not the path).
     #[getter]
     fn task_name(&self) -> String {
         self.env.task().name.clone()
     }
 
-    /// The episode seed.
+    /// int: The episode's seed.
     #[getter]
     fn seed(&self) -> u64 {
         self.seed
     }
 
-    /// Starts (or resumes) the simulation.
+    /// Starts the simulation, or resumes it when paused.
     fn play_simulation(&mut self) {
         self.state = State::Running;
     }
 
-    /// Pauses the simulation.
+    /// Pauses a running simulation (no effect when stopped).
     fn pause_simulation(&mut self) {
         if self.state == State::Running {
             self.state = State::Paused;
         }
     }
 
-    /// Stops the simulation; as CoppeliaSim restores the scene when it stops, the next
-    /// `play_simulation` starts the same episode (the seed's) again from time 0.
+    /// Stops the simulation and restores the scene.
+    ///
+    /// As CoppeliaSim restores the scene when it stops, the next ``play_simulation`` starts the same
+    /// episode (the seed's) again from time 0.
     fn stop_simulation(&mut self) {
         self.state = State::Stopped;
         self.restart();
     }
 
     /// Whether the simulation runs.
+    ///
+    /// Returns:
+    ///     bool: True between ``play_simulation`` and ``pause_simulation`` or ``stop_simulation``.
     fn is_running(&self) -> bool {
         self.state == State::Running
     }
 
     /// Whether the simulation is stopped.
+    ///
+    /// Returns:
+    ///     bool: True at the start and after ``stop_simulation``.
     fn is_stopped(&self) -> bool {
         self.state == State::Stopped
     }
 
     /// Whether the simulation is paused.
+    ///
+    /// Returns:
+    ///     bool: True after ``pause_simulation`` of a running simulation, until it plays or stops.
     fn is_paused(&self) -> bool {
         self.state == State::Paused
     }
 
-    /// Holds `left_speed`, `right_speed` (-100..100, clamped) for `millis` ms of simulated time, then
-    /// stops the wheels; returns at once in wall time.
+    /// Holds the wheel speeds for a time, then stops the wheels.
+    ///
+    /// Advances simulated time by ``millis`` (rounded up to whole 50 ms physics steps) and returns at
+    /// once in wall time.
+    ///
+    /// Args:
+    ///     left_speed (float): The left wheel's speed, -100..100 (clamped; 100 is 0.40 m/s at the rim,
+    ///         negative is backward).
+    ///     right_speed (float): The right wheel's speed, as ``left_speed``.
+    ///     millis (float): How long to hold them, in ms of simulated time, 0..3,600,000.
+    ///
+    /// Raises:
+    ///     RuntimeError: The simulation is not running (``play_simulation`` first).
+    ///     ValueError: A speed is not finite, or ``millis`` is not finite or out of range.
     fn move_blocking(&mut self, left_speed: f64, right_speed: f64, millis: f64) -> PyResult<()> {
         self.require_running("move wheels")?;
         finite("left_speed", left_speed)?;
@@ -234,7 +271,10 @@ impl NativeRobobo {
         Ok(())
     }
 
-    /// Makes the current encoder positions the new zero.
+    /// Makes the current wheel encoder positions the new zero of ``read_wheels``.
+    ///
+    /// Raises:
+    ///     RuntimeError: The simulation is not running (``play_simulation`` first).
     fn reset_wheels(&mut self) -> PyResult<()> {
         self.require_running("reset wheels")?;
         let (l, r) = self.wheel_degrees();
@@ -242,22 +282,35 @@ impl NativeRobobo {
         Ok(())
     }
 
-    /// `(wheel_pos_r, wheel_pos_l, wheel_speed_r, wheel_speed_l)`: encoder positions in whole degrees
-    /// since `reset_wheels`, and the commanded speeds of a move in progress (0: blocking moves end with the
-    /// wheels stopped, as in the course simulator).
+    /// The wheel encoders.
+    ///
+    /// Returns:
+    ///     tuple[int, int, int, int]: ``(wheel_pos_r, wheel_pos_l, wheel_speed_r, wheel_speed_l)``: the
+    ///     encoder positions in whole degrees since ``reset_wheels`` (the commanded rotation: a blocked
+    ///     robot's wheels slip), and the speeds of a move in progress, always 0 (every move has ended
+    ///     when its call returns, as blocking moves end in the course simulator).
     fn read_wheels(&self) -> (i64, i64, i64, i64) {
         let (l, r) = self.wheel_degrees();
         let (rl, rr) = self.wheel_reference;
         ((r - rr).floor() as i64, (l - rl).floor() as i64, 0, 0)
     }
 
-    /// The 8 IR readings in the course's order: BackL, BackR, FrontL, FrontR, FrontC, FrontRR, BackC,
-    /// FrontLL; each the sum over its 16 rays of `0.1288 * d^-1.7887` (d in m; larger is closer).
+    /// The 8 IR sensors' readings.
+    ///
+    /// Returns:
+    ///     list[float]: In the course's order BackL, BackR, FrontL, FrontR, FrontC, FrontRR, BackC,
+    ///     FrontLL; each the sum over its 16 rays of ``0.1288 * d ** -1.7887`` (``d`` in m, at least
+    ///     0.01; a ray that meets nothing within 0.4 m adds 0). Larger is closer; the floor alone gives
+    ///     about 6 for level sensors and 55 for the pitched ones (FrontL, FrontR, BackC).
     fn read_irs(&self) -> Vec<f64> {
         self.env.ir().to_vec()
     }
 
-    /// The front camera's image, `H x W x 3` uint8 in OpenCV's BGR order, top row first.
+    /// The front camera's image, rendered now.
+    ///
+    /// Returns:
+    ///     numpy.ndarray: uint8, shape ``(H, W, 3)`` (the task's camera resolution), in OpenCV's BGR
+    ///     order, top row first.
     fn read_image_front<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
         self.env.render_camera_now();
         let camera = self.env.camera_image();
@@ -274,9 +327,18 @@ impl NativeRobobo {
             .map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
-    /// Turns the phone holder to pan `pan_position` (course degrees, 180 = ahead; clamped to 20..340 as
-    /// the course's pan script clamps its joint to +-160) at `pan_speed` (0..100; 0 does nothing); the
-    /// wheels stand still for the course script's fitted duration of the turn.
+    /// Turns the phone holder to a pan angle.
+    ///
+    /// The wheels stand still for the course script's fitted duration of the turn (simulated time).
+    ///
+    /// Args:
+    ///     pan_position (float): The target pan in the course's degrees, 180 looking ahead; clamped to
+    ///         20..340, as the course's pan script clamps its joint to +-160.
+    ///     pan_speed (float): 0..100 (clamped); 0 does nothing.
+    ///
+    /// Raises:
+    ///     RuntimeError: The simulation is not running (``play_simulation`` first).
+    ///     ValueError: An argument is not finite.
     fn set_phone_pan_blocking(&mut self, pan_position: f64, pan_speed: f64) -> PyResult<()> {
         self.require_running("set phone pan")?;
         let target = finite("pan_position", pan_position)?.clamp(20.0, 340.0);
@@ -291,13 +353,26 @@ impl NativeRobobo {
         Ok(())
     }
 
-    /// The phone's pan (course degrees, whole).
+    /// The phone holder's pan.
+    ///
+    /// Returns:
+    ///     int: The pan in the course's degrees, whole (180 looks ahead).
     fn read_phone_pan(&self) -> i64 {
         self.pan.floor() as i64
     }
 
-    /// Tilts the phone to `tilt_position` (course degrees, 90 = level; clamped to 5..105 as the course's
-    /// tilt script does) at `tilt_speed` (0..100; 0 does nothing), taking the script's fitted duration.
+    /// Tilts the phone holder to a tilt angle.
+    ///
+    /// The wheels stand still for the course script's fitted duration of the turn (simulated time).
+    ///
+    /// Args:
+    ///     tilt_position (float): The target tilt in the course's degrees, 90 looking level; clamped to
+    ///         5..105, as the course's tilt script does.
+    ///     tilt_speed (float): 0..100 (clamped); 0 does nothing.
+    ///
+    /// Raises:
+    ///     RuntimeError: The simulation is not running (``play_simulation`` first).
+    ///     ValueError: An argument is not finite.
     fn set_phone_tilt_blocking(&mut self, tilt_position: f64, tilt_speed: f64) -> PyResult<()> {
         self.require_running("set phone tilt")?;
         let target = finite("tilt_position", tilt_position)?.clamp(5.0, 105.0);
@@ -312,13 +387,19 @@ impl NativeRobobo {
         Ok(())
     }
 
-    /// The phone's tilt (course degrees, whole).
+    /// The phone holder's tilt.
+    ///
+    /// Returns:
+    ///     int: The tilt in the course's degrees, whole (90 looks level).
     fn read_phone_tilt(&self) -> i64 {
         self.tilt.floor() as i64
     }
 
-    /// The phone's orientation `(yaw, pitch, roll)` in degrees: yaw the heading plus the pan, pitch the
-    /// camera's tilt from level (+ = up), roll 0 (the floor is flat).
+    /// The phone's orientation.
+    ///
+    /// Returns:
+    ///     tuple[float, float, float]: ``(yaw, pitch, roll)`` in degrees: yaw the robot's heading plus
+    ///     the pan (-180..180), pitch the camera's tilt from level (+ = up), roll 0 (the floor is flat).
     fn read_orientation(&self) -> (f64, f64, f64) {
         let (_, _, heading) = self.env.robot_pose();
         let yaw = heading.to_degrees() + camera_pan(self.pan);
@@ -326,8 +407,11 @@ impl NativeRobobo {
         (yaw, camera_tilt(self.tilt), 0.0)
     }
 
-    /// The phone's "acceleration" as the course's script computes it: the second difference of its
-    /// position over the last three calls (m per call squared; x, y, z with z = 0).
+    /// The phone's "acceleration", as the course's script computes it.
+    ///
+    /// Returns:
+    ///     tuple[float, float, float]: ``(x, y, z)``: the second difference of the robot's position over
+    ///     this call and the two before (m per call squared), z 0.
     fn read_accel(&mut self) -> (f64, f64, f64) {
         let (x, y, _) = self.env.robot_pose();
         let [(ax, ay), (bx, by)] = self.accel_history;
@@ -335,36 +419,66 @@ impl NativeRobobo {
         (x - 2.0 * bx + ax, y - 2.0 * by + ay, 0.0)
     }
 
-    /// Holds the wheels still for `seconds` of simulated time.
+    /// Holds the wheels still for a time.
+    ///
+    /// Args:
+    ///     seconds (float): Simulated time to wait, 0..3,600 s; returns at once in wall time.
+    ///
+    /// Raises:
+    ///     RuntimeError: The simulation is not running (``play_simulation`` first).
+    ///     ValueError: ``seconds`` is not finite or out of range.
     fn sleep(&mut self, seconds: f64) -> PyResult<()> {
         self.require_running("sleep")?;
         self.wait(duration("seconds", seconds, 1000.0)? / 1000.0)
     }
 
-    /// Simulated time (s) since the simulation started.
+    /// The simulated time.
+    ///
+    /// Returns:
+    ///     float: Seconds of simulated time since the episode started.
     fn get_sim_time(&self) -> f64 {
         self.env.sim_time()
     }
 
-    /// The robot's position `(x, y, z)` in the world (m; z = 0: the simulator is planar).
+    /// The robot's position in the world.
+    ///
+    /// Returns:
+    ///     tuple[float, float, float]: ``(x, y, z)`` in m, z 0 (the simulator is planar).
     fn get_position(&self) -> (f64, f64, f64) {
         let (x, y, _) = self.env.robot_pose();
         (x, y, 0.0)
     }
 
-    /// The robot's orientation `(yaw, pitch, roll)` in the world (rad): yaw the heading (0 = +x,
-    /// + = left), pitch and roll 0.
+    /// The robot's orientation in the world.
+    ///
+    /// Returns:
+    ///     tuple[float, float, float]: ``(yaw, pitch, roll)`` in rad: yaw the heading (0 along +x,
+    ///     + = turned left), pitch and roll 0.
     fn get_orientation(&self) -> (f64, f64, f64) {
         let (_, _, heading) = self.env.robot_pose();
         (heading, 0.0, 0.0)
     }
 
-    /// Teleports the robot to `(x, y)` (m) with heading `yaw` (rad), at rest.
+    /// Teleports the robot, at rest.
+    ///
+    /// Args:
+    ///     x (float): The position's x, in m.
+    ///     y (float): The position's y, in m.
+    ///     yaw (float): The heading, in rad.
+    ///
+    /// Raises:
+    ///     ValueError: A value is not finite, or the point lies outside the arena.
     fn set_position(&mut self, x: f64, y: f64, yaw: f64) -> PyResult<()> {
         self.env.set_robot_pose(x, y, yaw).map_err(sim_error)
     }
 
-    /// Food blocks collected so far (AttributeError in a task without food, as the course's without it).
+    /// The food blocks collected so far in the episode.
+    ///
+    /// Returns:
+    ///     int: The number collected (touched with the robot's front).
+    ///
+    /// Raises:
+    ///     AttributeError: The task has no food, as the course's scenes without it raise.
     fn get_nr_food_collected(&self) -> PyResult<u32> {
         if self.env.task().food.is_none() {
             return Err(PyAttributeError::new_err(format!(
@@ -375,13 +489,25 @@ impl NativeRobobo {
         Ok(self.env.episode_metrics().food_collected)
     }
 
-    /// The base's position `(x, y, z)` (the task's target area; AttributeError without one).
+    /// The base's position: the task's target area.
+    ///
+    /// Returns:
+    ///     tuple[float, float, float]: ``(x, y, z)`` in m, z 0.
+    ///
+    /// Raises:
+    ///     AttributeError: The task has no target area, as the course's scenes without a base raise.
     fn get_base_position(&self) -> PyResult<(f64, f64, f64)> {
         let (x, y) = self.env.target_position().ok_or_else(|| self.no_base())?;
         Ok((x, y, 0.0))
     }
 
-    /// Whether the base detects the food (the task's block) on it (AttributeError without a base).
+    /// Whether the base detects the food (the task's block) on it.
+    ///
+    /// Returns:
+    ///     bool: True when the block lies in the target area.
+    ///
+    /// Raises:
+    ///     AttributeError: The task has no target area or no block.
     fn base_detects_food(&self) -> PyResult<bool> {
         self.env.target_position().ok_or_else(|| self.no_base())?;
         if self.env.block_position().is_none() {
@@ -390,7 +516,12 @@ impl NativeRobobo {
         Ok(self.env.episode_metrics().delivered)
     }
 
-    /// The task metrics so far (not part of the course interface): every move counts as a step.
+    /// robobo-lab's task metrics so far in the episode (not part of the course interface).
+    ///
+    /// Returns:
+    ///     dict: ``moves`` (every move, sleep and blocking turn counts as one), ``collisions`` (moves
+    ///     that touched a wall or obstacle), ``distance_travelled`` and ``distance_without_collision``
+    ///     (m), ``food_collected`` (int) and ``delivered`` (bool).
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = self.env.episode_metrics();
         let d = PyDict::new(py);
@@ -413,9 +544,16 @@ impl NativeRobobo {
     }
 }
 
-/// The course IR layout of [`COURSE_IR`]: `columns`, `azimuth_rad`, `rows`, `elevation_rad`, `height` and
-/// `pitch_rad` (per sensor, in the course's order), `range` (m), and the formula's `gain`, `exponent` and
-/// `min_distance` (m).
+/// The IR layout ``NativeRobobo`` uses: 16 rays per sensor, summed with the course's formula.
+///
+/// Returns:
+///     dict: ``columns`` and ``rows`` (int: the ray grid, 4 x 4), ``azimuth_rad`` and ``elevation_rad``
+///     (tuple[float, float]: the first and last column's and row's angle, rad, + = left and + = up),
+///     ``height`` (a list of floats: each sensor's height above the floor, m) and ``pitch_rad``
+///     (a list of floats: each sensor's downward pitch, rad, + = down), both in the course's sensor
+///     order (``ir_sensor_poses``), ``range`` (float: m), and the formula's ``gain``, ``exponent``
+///     and ``min_distance`` (float; a reading is ``sum(gain * max(d, min_distance) ** exponent)``
+///     over the rays that meet something within ``range``).
 #[pyfunction]
 pub fn course_ir_layout(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let grid = GAZEBO_IR_GRID;
@@ -433,8 +571,11 @@ pub fn course_ir_layout(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     Ok(d)
 }
 
-/// The 8 IR sensors' poses in the course's order: `(name, x, y, heading_deg)` relative to the axle
-/// midpoint (m; x forward, y left; heading + = left).
+/// The 8 IR sensors' poses, in the course's order (that of ``read_irs``).
+///
+/// Returns:
+///     list[tuple[str, float, float, float]]: ``(name, x, y, heading_deg)`` relative to the axle
+///     midpoint: x forward and y left in m, the heading in degrees (+ = left).
 #[pyfunction]
 pub fn ir_sensor_poses() -> Vec<(&'static str, f64, f64, f64)> {
     IR_SENSORS

@@ -126,7 +126,28 @@ impl<'a> Claims<'a> {
     }
 }
 
-/// `num_envs` copies of a task with a reward machine; `reset` and `step` work on all of them at once.
+/// ``num_envs`` copies of an arena task with a reward machine, stepped together in Rust.
+///
+/// The raw vector env behind ``robobo_lab.VectorEnv`` (which adds Gymnasium's spaces, seeding and
+/// ``infos``). ``reset`` and ``step`` work on every env at once, on a thread pool with the GIL released,
+/// and return one ``(N, D)`` observation array. Autoreset follows Gymnasium 1.x's next-step mode: the
+/// step after an env's episode ends resets that env (its action is ignored), drawing its seed from a
+/// stream seeded by its last reset's seed, and reports reward 0, neither terminated nor truncated.
+///
+/// Args:
+///     task (str): An arena task name (see ``task_names``) or a path to a task ``.ron`` file.
+///     reward (str): A reward machine name (see ``reward_names``) or a path to a ``.ron`` or
+///         reference-format ``.txt`` machine.
+///     num_envs (int): The number of envs N, at least 1.
+///     phase_observation (bool): Append the machine's one-hot phase to each observation.
+///     gamma (float): The learner's discount, used by the machine's potential-based shaping.
+///     threads (int): The threads that step the envs, the calling thread included (at most
+///         ``num_envs``); 0 takes ``RAYON_NUM_THREADS``, else one per core.
+///
+/// Raises:
+///     RewardMachineError: The machine does not load, or reads a signal the task does not give.
+///     ValueError: ``num_envs`` is 0, an unknown task or machine name (the message lists the valid
+///         ones), a task file that does not load, or the thread pool cannot start.
 #[pyclass(module = "robobo_lab._native")]
 pub struct NativeVectorEnv {
     slots: Vec<Slot>,
@@ -174,8 +195,7 @@ impl NativeVectorEnv {
 
 #[pymethods]
 impl NativeVectorEnv {
-    /// `num_envs` envs of task `task` with machine `reward` (names or paths), stepped on `threads` threads
-    /// (0: `RAYON_NUM_THREADS`, else one per core).
+    /// Builds ``num_envs`` envs of ``task`` with ``reward``; see the class's documentation.
     #[new]
     #[pyo3(signature = (task, reward, num_envs, phase_observation = false, gamma = 0.99, threads = 0))]
     fn new(
@@ -222,19 +242,31 @@ impl NativeVectorEnv {
         })
     }
 
-    /// The number of envs.
+    /// int: The number of envs N.
     #[getter]
     fn num_envs(&self) -> usize {
         self.slots.len()
     }
 
-    /// The number of threads stepping them, the calling thread included.
+    /// int: The number of threads that step the envs, the calling thread included.
     #[getter]
     fn threads(&self) -> usize {
         self.threads
     }
 
-    /// Resets every env, env `i` with `seeds[i]`; returns the observations `(N, D)`.
+    /// Resets every env, env ``i`` to episode ``seeds[i]``.
+    ///
+    /// Args:
+    ///     seeds (Sequence[int]): One episode seed per env (each 0..2**64-1); env ``i``'s later
+    ///         episodes draw their seeds from a stream seeded by ``seeds[i]``.
+    ///
+    /// Returns:
+    ///     numpy.ndarray: The first observations, float32, shape ``(N, D)``.
+    ///
+    /// Raises:
+    ///     ValueError: ``seeds`` does not have N entries, or a machine refuses the reset's signal
+    ///         values.
+    ///     OverflowError: A seed is negative or does not fit 64 bits.
     fn reset<'py>(&mut self, py: Python<'py>, seeds: Vec<u64>) -> PyResult<Bound<'py, PyArray2<f32>>> {
         if seeds.len() != self.slots.len() {
             return Err(PyValueError::new_err(format!(
@@ -267,8 +299,22 @@ impl NativeVectorEnv {
         self.observations(py, buffer)
     }
 
-    /// Steps env `i` with `actions[i]` (an integer array of length N), or resets it if its episode ended
-    /// on the previous step. Returns `(observations, rewards, terminated, truncated, phases, primary)`.
+    /// Steps env ``i`` with ``actions[i]``, or resets it if its episode ended on the previous step.
+    ///
+    /// Args:
+    ///     actions (numpy.ndarray): int64, shape ``(N,)``: each env's action index, in
+    ///         ``0..num_actions``.
+    ///
+    /// Returns:
+    ///     tuple: ``(observations, rewards, terminated, truncated, phases, primary)``, numpy arrays:
+    ///     float32 ``(N, D)``, float32 ``(N,)``, bool ``(N,)``, bool ``(N,)``, int64 ``(N,)`` (each
+    ///     machine's phase index after the step) and float64 ``(N,)`` (each task's primary metric so
+    ///     far in the episode).
+    ///
+    /// Raises:
+    ///     TypeError: ``actions`` is not a 1-D int64 array.
+    ///     ValueError: ``actions`` does not have N entries, or an action is negative or out of range.
+    ///     RewardMachineError: A machine's step fails (a signal is NaN or infinite).
     fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<Batch<'py>> {
         let actions: PyReadonlyArray1<'py, i64> = actions.extract().map_err(|_| {
             PyTypeError::new_err(format!(
