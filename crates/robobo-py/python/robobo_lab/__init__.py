@@ -42,16 +42,25 @@ __all__ = [
 
 
 def env_id(task: str) -> str:
-    """The Gymnasium id of a task name: ``push_home`` -> ``RoboboLab/PushHome-v0``."""
+    """The Gymnasium id under which ``register_envs`` registers a task.
+
+    Args:
+        task: A task name, such as ``push_home``.
+
+    Returns:
+        The id, such as ``RoboboLab/PushHome-v0``.
+    """
     return "RoboboLab/" + "".join(part.capitalize() for part in task.split("_")) + "-v0"
 
 
 try:
-    import gymnasium as _gymnasium
+    import gymnasium as _gymnasium  # noqa: F401
 except ImportError:  # Gymnasium is optional: the reward machines work without it.
-    _gymnasium = None
+    _HAS_GYMNASIUM = False
+else:
+    _HAS_GYMNASIUM = True
 
-if _gymnasium is not None:
+if _HAS_GYMNASIUM:
     from .envs import RoboboEnv, register_envs
     from .vector import VectorEnv
 
