@@ -95,13 +95,41 @@ fn complement(excluded: &[u64], labels: usize) -> Dnf {
     out
 }
 
-/// The formula in reward-fsm's expression language.
-fn expr(dnf: &Dnf, labels: &[String]) -> String {
+/// How a formula is written: the words for an empty conjunction and an empty disjunction, the two
+/// connectives, and whether a conjunction among several is parenthesised.
+struct Syntax {
+    truth: &'static str,
+    falsity: &'static str,
+    and: &'static str,
+    or: &'static str,
+    parenthesise: bool,
+}
+
+/// reward-fsm's expression language (`(a && !b) || c`).
+const EXPRESSION: Syntax = Syntax {
+    truth: "true",
+    falsity: "false",
+    and: " && ",
+    or: " || ",
+    parenthesise: true,
+};
+
+/// The reference's text format (`a&!b|c`).
+const REFERENCE: Syntax = Syntax {
+    truth: "True",
+    falsity: "False",
+    and: "&",
+    or: "|",
+    parenthesise: false,
+};
+
+/// `dnf` over `labels`, written in `syntax`.
+fn formula(dnf: &Dnf, labels: &[String], syntax: &Syntax) -> String {
     let conjunctions: Vec<String> = dnf
         .iter()
         .map(|c| {
             if c.is_empty() {
-                return "true".to_string();
+                return syntax.truth.to_string();
             }
             let literals: Vec<String> = c
                 .iter()
@@ -113,48 +141,36 @@ fn expr(dnf: &Dnf, labels: &[String]) -> String {
                     }
                 })
                 .collect();
-            literals.join(" && ")
+            literals.join(syntax.and)
         })
         .collect();
     match conjunctions.len() {
-        0 => "false".to_string(),
+        0 => syntax.falsity.to_string(),
         1 => conjunctions.join(""),
         _ => {
             let wrapped: Vec<String> = conjunctions
                 .into_iter()
-                .map(|c| if c.contains("&&") { format!("({c})") } else { c })
+                .map(|c| {
+                    if syntax.parenthesise && c.contains(syntax.and) {
+                        format!("({c})")
+                    } else {
+                        c
+                    }
+                })
                 .collect();
-            wrapped.join(" || ")
+            wrapped.join(syntax.or)
         }
     }
 }
 
+/// The formula in reward-fsm's expression language.
+fn expr(dnf: &Dnf, labels: &[String]) -> String {
+    formula(dnf, labels, &EXPRESSION)
+}
+
 /// The formula in the reference's syntax (`a&!b|c`).
 fn reference_formula(dnf: &Dnf, labels: &[String]) -> String {
-    let conjunctions: Vec<String> = dnf
-        .iter()
-        .map(|c| {
-            if c.is_empty() {
-                return "True".to_string();
-            }
-            let literals: Vec<String> = c
-                .iter()
-                .map(|&(i, holds)| {
-                    if holds {
-                        labels[i].clone()
-                    } else {
-                        format!("!{}", labels[i])
-                    }
-                })
-                .collect();
-            literals.join("&")
-        })
-        .collect();
-    if conjunctions.is_empty() {
-        "False".to_string()
-    } else {
-        conjunctions.join("|")
-    }
+    formula(dnf, labels, &REFERENCE)
 }
 
 /// A reward as RON and the reference read it back exactly (Rust's shortest round-trip form).
