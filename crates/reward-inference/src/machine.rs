@@ -43,55 +43,55 @@ fn halves(set: &[u64], i: usize) -> (Vec<u64>, Vec<u64>) {
 /// time: a branch that holds every completion of its literals is one conjunction, and a label on
 /// which the branch does not depend is not split on.
 fn minterms(masks: &[u64], labels: usize) -> Dnf {
-    fn split(set: &[u64], i: usize, labels: usize, prefix: &mut Vec<(usize, bool)>, out: &mut Dnf) {
-        if set.is_empty() {
-            return;
-        }
-        if set.len() as u128 == 1u128 << (labels - i) {
-            out.push(prefix.clone());
-            return;
-        }
-        let (without, with) = halves(set, i);
-        if without == with {
-            split(&without, i + 1, labels, prefix, out);
-            return;
-        }
-        for (holds, part) in [(false, without), (true, with)] {
-            prefix.push((i, holds));
-            split(&part, i + 1, labels, prefix, out);
-            prefix.pop();
-        }
-    }
-    let mut out = Vec::new();
-    split(masks, 0, labels, &mut Vec::new(), &mut out);
-    out
+    cover(masks, labels, false)
 }
 
 /// A formula true exactly on the label sets not in `excluded`, by splitting on one label at a time
 /// (a branch with no excluded set left is one conjunction; a label on which the excluded sets left do
 /// not depend is not split on).
 fn complement(excluded: &[u64], labels: usize) -> Dnf {
-    fn split(set: &[u64], i: usize, labels: usize, prefix: &mut Vec<(usize, bool)>, out: &mut Dnf) {
-        if set.is_empty() {
+    cover(excluded, labels, true)
+}
+
+/// The one splitting of [`minterms`] and [`complement`]: the label sets in `set` (distinct), or with
+/// `negated` those not in it. Below a prefix of literals, the sets it covers are all of that branch's
+/// completions when the branch holds all of them (`negated`: none of them), none when it holds none
+/// (`negated`: all); otherwise the branch is split on the next label it depends on.
+fn cover(set: &[u64], labels: usize, negated: bool) -> Dnf {
+    fn split(
+        set: &[u64],
+        i: usize,
+        labels: usize,
+        negated: bool,
+        prefix: &mut Vec<(usize, bool)>,
+        out: &mut Dnf,
+    ) {
+        let full = set.len() as u128 == 1u128 << (labels - i);
+        let (all, none) = if negated {
+            (set.is_empty(), full)
+        } else {
+            (full, set.is_empty())
+        };
+        if none {
+            return;
+        }
+        if all {
             out.push(prefix.clone());
             return;
         }
-        if i == labels {
-            return; // the prefix is exactly an excluded label set
-        }
         let (without, with) = halves(set, i);
         if without == with {
-            split(&without, i + 1, labels, prefix, out);
+            split(&without, i + 1, labels, negated, prefix, out);
             return;
         }
         for (holds, part) in [(false, without), (true, with)] {
             prefix.push((i, holds));
-            split(&part, i + 1, labels, prefix, out);
+            split(&part, i + 1, labels, negated, prefix, out);
             prefix.pop();
         }
     }
     let mut out = Vec::new();
-    split(excluded, 0, labels, &mut Vec::new(), &mut out);
+    split(set, 0, labels, negated, &mut Vec::new(), &mut out);
     out
 }
 
