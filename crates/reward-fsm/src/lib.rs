@@ -154,6 +154,7 @@ pub use bound::{
 };
 pub use compile::RuleKind;
 pub use error::{Error, ErrorKind, StepError, Warning, WarningKind};
+pub use expr::{Expression, ExpressionSyntaxError};
 pub use machine::{Graph, GraphPhase, GraphRule, GraphTerminal, Machine};
 pub use reference::{ImportOptions, Semantics};
 pub use spec::{SignalType, TerminalKind};

@@ -11,29 +11,12 @@ use numpy::{PyArray3, PyArrayMethods};
 use pyo3::exceptions::{PyAttributeError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use robobo_sim::interface::COURSE_IR;
 use robobo_sim::robobo::GAZEBO_IR_GRID;
-use robobo_sim::{Env, IR_SENSORS, IrNoise, IrSpec, Task};
+use robobo_sim::{Env, IR_SENSORS, Task};
 
 use crate::compose;
 use crate::raise;
-
-/// The IR sensors of the course interface: 16 rays per sensor, as the course simulator's scene gives each
-/// IR sensor 16 proximity sensors and its Lua script sums `0.1288 * d^-1.7887` over them (no noise: the
-/// script's noise term is commented out). The course scene's own ray layout could not be read (its `.ttt`
-/// and `.ttm` files are binary and absent from the stored snapshots), so the layout is that of the Robobo
-/// makers' Gazebo model (mintforpeople/robobo-gazebo-simulator, `model.urdf.xacro`, the same formula over
-/// its rays): a 4 x 4 grid, azimuth -0.2..0.17 rad and elevation -0.12..0.16 rad, 0.4 m range, the sensors
-/// about 3.1 cm above the floor, FrontL, FrontR and BackC pitched 0.21 rad down. Its rays see the floor,
-/// which gives the constant readings the course simulator shows with nothing near (crates/robobo-py/README.md
-/// compares them). Used only by this interface: the tasks keep their own `ir` (3-ray planar fans).
-pub const COURSE_IR: IrSpec = IrSpec {
-    range: 0.4,
-    // The grid's 4 columns over 21.2 degrees, for drawing top-down frames.
-    rays: 4,
-    fan_deg: 21.2,
-    noise: IrNoise::Off,
-    grid: Some(GAZEBO_IR_GRID),
-};
 
 /// The simulator's run state, as CoppeliaSim's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -315,13 +298,7 @@ impl NativeRobobo {
         self.env.render_camera_now();
         let camera = self.env.camera_image();
         let (w, h) = (camera.width(), camera.height());
-        let mut bgr = Vec::with_capacity(w * h * 3);
-        for r in 0..h {
-            for c in 0..w {
-                let [red, green, blue] = camera.rgb(c, r);
-                bgr.extend([blue, green, red]);
-            }
-        }
+        let bgr = camera.to_bgr();
         numpy::PyArray1::from_vec(py, bgr)
             .reshape([h, w, 3])
             .map_err(|e| PyValueError::new_err(e.to_string()))

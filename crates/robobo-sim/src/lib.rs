@@ -73,6 +73,7 @@ mod env;
 mod error;
 mod geometry;
 mod grasp;
+pub mod interface;
 mod kind;
 mod metrics;
 mod placement;

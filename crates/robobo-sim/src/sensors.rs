@@ -520,6 +520,19 @@ impl CameraImage {
         m.rgb().map(|c| (f32::from(c) * (0.35 + 0.65 * shade)) as u8)
     }
 
+    /// The frame as `IRobobo.read_image_front()` gives it: `height x width x 3` bytes in OpenCV's BGR
+    /// order, row by row from the top, each pixel [`CameraImage::rgb`]'s colour.
+    pub fn to_bgr(&self) -> Vec<u8> {
+        let mut bgr = Vec::with_capacity(self.width * self.height * 3);
+        for row in 0..self.height {
+            for column in 0..self.width {
+                let [red, green, blue] = self.rgb(column, row);
+                bgr.extend([blue, green, red]);
+            }
+        }
+        bgr
+    }
+
     /// Renders the frame from `pose` with the lens at `mount_height` and returns its colour features.
     pub(crate) fn render(
         &mut self,

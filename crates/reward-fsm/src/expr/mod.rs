@@ -3,9 +3,11 @@
 mod check;
 mod parse;
 mod program;
+mod syntax;
 
 pub(crate) use check::{BUILTINS, CheckErrorKind, Emitter, Expr, Scope, SlotKind, Type};
 pub(crate) use program::{Instr, Program, resolve_code, run};
+pub use syntax::{Expression, ExpressionSyntaxError};
 
 /// Why an expression was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
