@@ -612,9 +612,9 @@ class Policy:
     """An exported policy: the observation it was trained on, its network and its greedy action.
 
     Build it with ``Policy.load``. ``act`` is one step; ``run`` drives a robot. The episode state (the
-    previous action, the machine's phase, its slots and counters) restarts with ``reset``; the IR
-    sensors' history (each one's last usable reading, and whether it has changed from 0 yet) describes
-    the robot and survives ``reset`` unless asked.
+    previous action, the machine's phase, its slots and counters) restarts with ``reset``; the sensors'
+    history (each IR sensor's last usable reading and whether it has changed from 0 yet, the last image's
+    colour features) describes the robot and survives ``reset`` unless asked.
 
     Attributes:
         directory: The bundle's directory.
@@ -705,8 +705,9 @@ class Policy:
         ``act``.
 
         Args:
-            sensors: Also forget the IR sensors' history (their last usable readings, and which have
-                changed from 0), as for another robot or a new connection.
+            sensors: Also forget the sensors' history (the IR sensors' last usable readings and which
+                have changed from 0, the last image's colour features), as for another robot or a new
+                connection.
         """
         self.last_action: Optional[int] = None
         self.last_observation: Optional[np.ndarray] = None
@@ -714,12 +715,12 @@ class Policy:
         self.last_signals: Optional[Dict[str, float]] = None
         self.step = 0
         self._wheels = (0.0, 0.0)
-        self._colour = dict(self._no_colour)
         if self._machine is not None:
             self._machine.reset()
         if sensors:
             self._last_raw = [None] * 8
             self._live = [False] * 8
+            self._colour = dict(self._no_colour)
 
     @property
     def phase(self) -> Optional[int]:
@@ -758,7 +759,7 @@ class Policy:
         Per BUNDLE.md: a None or non-finite reading (or ``irs`` None) is the sensor's last usable reading,
         ``nothing_near`` before one; a sensor that has read only 0 so far reads ``nothing_near``; with a
         calibration, ``max((raw - offset) / gain, 0)`` and ``nothing_near`` for a dead sensor; without
-        one, ``max(raw, 0)``. ``act`` calls this; call it yourself only outside ``act``.
+        one, ``max(raw, 0)``. ``act`` calls this; a call of your own updates the history too.
 
         Args:
             irs: 8 readings in ``ir_order``, or None.

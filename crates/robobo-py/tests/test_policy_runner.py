@@ -236,6 +236,13 @@ def test_ir_none_zero_before_first_change_and_the_observation(bundle):
     policy.reset(sensors=True)
     policy.act([0.0] * 8, img)
     assert [policy.last_signals[robobo_policy.IR_SIGNALS[n]] for n in ORDER] == NOTHING_NEAR
+    # So does the last image's colour features, which a None image keeps.
+    policy.reset()
+    policy.act(IRS, None)
+    assert policy.last_signals["green_left"] == 12.5
+    policy.reset(sensors=True)
+    policy.act(IRS, None)
+    assert policy.last_signals["green_left"] == 0.0
     with pytest.raises(ValueError, match="gave 7 readings"):
         policy.act([1.0] * 7, img)
     with pytest.raises(ValueError, match=r"shape \(48, 64\)"):
@@ -327,6 +334,27 @@ def test_the_network_in_double_precision(bundle):
     # The previous action's wheels are in the next observation: backwards' -40, -40.
     policy.act(IRS, image(FLOOR))
     assert list(policy.last_observation[8:10]) == [f32(-0.4), f32(-0.4)]
+
+    class Robot:
+        """Only IRobobo's three methods: a wall ahead on the right for the first two reads."""
+
+        def __init__(self):
+            self.moves, self.reads = [], 0
+
+        def read_irs(self):
+            self.reads += 1
+            return [6, 6, 57, 57, 150, 60, 61, 5.5] if self.reads <= 2 else IRS
+
+        def read_image_front(self):
+            return image(FLOOR, (480, 640))
+
+        def move_blocking(self, left_speed, right_speed, millis):
+            self.moves.append((left_speed, right_speed, millis))
+
+    robot = Robot()
+    assert policy.run(robot, 4) == [1, 1, 0, 0]  # run() starts an episode: no previous action
+    assert robot.moves == [(-30, 30, 300)] * 2 + [(50, 50, 300)] * 2
+    assert all(type(v) is int for move in robot.moves for v in move)
 
 
 def test_calibration_applied(bundle):
@@ -697,6 +725,55 @@ def test_calibration_end_to_end_on_the_simulator(tmp_path):
             steps += 1
     print(f"lockstep with 1 % noise: the same action at {agree} of {steps} steps (uncalibrated: {agree_uncalibrated})")
     assert agree >= 0.99 * steps and agree_uncalibrated <= 0.5 * steps
+
+
+def test_the_command_line_with_a_stand_in_robobo_interface(tmp_path, monkeypatch, capsys):
+    """main() as on the robot: a stand-in ``robobo_interface.HardwareRobobo`` (the distorted simulator) and an
+    operator who places the robot where each prompt says and shows the camera what it asks for."""
+    robobo_lab = pytest.importorskip("robobo_lab")
+    import re
+    import types
+
+    from robobo_lab.robobo import Orientation, Position
+
+    task, half = empty_arena(tmp_path)
+    sim = robobo_lab.SimulationRobobo(task=task, seed=0)
+    sim.play_simulation()
+    shown = {"what": None}
+
+    class HardwareRobobo(Distorted):
+        def __init__(self, camera=False):
+            assert camera
+            super().__init__(sim, GAIN, OFFSET, DEAD, 42.0, NOISE, seed=1)
+
+        def read_image_front(self):
+            img = image(FLOOR)
+            if shown["what"] in ("green", "red"):
+                img[:, 22:43] = bgr(FOOD if shown["what"] == "green" else BLOCK)
+            return img
+
+    def operator(prompt):
+        placed = re.search(r"its (front|rear) face (\d+) cm", prompt)
+        if placed:
+            x, y, yaw = place_pose(half, "front" if placed.group(1) == "front" else "back", int(placed.group(2)) / 100)
+            sim.set_position(Position(x, y, 0.0), Orientation(yaw=yaw))
+        else:
+            shown["what"] = next(w for w in ("green", "red", "neither") if w in prompt).replace("neither", "none")
+        return ""
+
+    monkeypatch.setitem(sys.modules, "robobo_interface", types.SimpleNamespace(HardwareRobobo=HardwareRobobo))
+    monkeypatch.setattr("builtins.input", operator)
+    monkeypatch.setattr(calibrate_robobo.time, "sleep", lambda seconds: None)
+    directory = write_bundle(tmp_path / "bundle")
+    out = directory / "calibration.json"
+    assert calibrate_robobo.main([str(directory), "--out", str(out), "--samples", "3"]) == 0
+    printed = capsys.readouterr().out
+    assert "BackC" in printed and "DEAD" in printed and "NO" not in printed
+    policy = Policy.load(directory)  # reads the file just written
+    assert policy.calibration.dead == [i == DEAD for i in range(8)] and policy.calibration.camera_classes is None
+    live = [i for i in range(8) if i != DEAD]
+    np.testing.assert_allclose([policy.calibration.gain[i] for i in live], [GAIN[i] for i in live], rtol=0.01)
+
 
 if __name__ == "__main__":
     out = write_bundle(sys.argv[1], machine="--machine" in sys.argv[2:])
