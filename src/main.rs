@@ -36,6 +36,17 @@ enum Command {
     Grid(GridArgs),
     /// Train one cell from one seed (a grid of one run) into `--out`.
     Train(TrainArgs),
+    /// Write a trained run's policy bundle: weights (`policy.npz`), a JSON manifest, and the pure-Python
+    /// runner `robobo_policy.py` that acts on the course's `IRobobo` (the real Robobo, CoppeliaSim,
+    /// `robobo_lab.SimulationRobobo`) with numpy alone; also `reference.json`, the run's greedy evaluation
+    /// step by step. Only runs trained with `deployable: true` export (`--preset deploy` or `deploy-smoke`).
+    Export {
+        /// The run's directory, e.g. `runs/deploy/runs/collect__observation__s0`.
+        run: PathBuf,
+        /// The bundle's directory (created; its files of the same names are replaced).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Evaluate a trained run's checkpoint greedily on fresh seeds.
     Eval {
         /// The run's directory (with `config.ron` and `checkpoint/`), e.g.
@@ -244,6 +255,10 @@ struct TrainArgs {
     /// Append the machine's one-hot phase to the observation.
     #[arg(long)]
     phase_observation: bool,
+    /// Train on the deployable observation (the course interface's IR sensors), so that `export` can carry
+    /// the policy to the robot.
+    #[arg(long)]
+    deployable: bool,
     /// The agent settings: a name under `scenarios/agents/` or a path.
     #[arg(long, default_value = "quick")]
     agent: String,
@@ -297,6 +312,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Grid(args) => run_grid(args)?,
         Command::Train(args) => train(args)?,
+        Command::Export { run, out } => export(&run, &out)?,
         Command::Eval { run, episodes } => {
             let report = grid::evaluate_run_dir(&run, episodes)?;
             println!("{report}");
@@ -544,6 +560,27 @@ fn run_grid(args: GridArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `robobo-lab export`: the bundle, then the run's greedy evaluation beside it as `reference.json`.
+fn export(run: &Path, out: &Path) -> anyhow::Result<()> {
+    let exported = robobo_export::export(run, out, &code_version().to_string())?;
+    let trace = grid::greedy_trace(run)?;
+    robobo_export::write_reference(out, &trace)?;
+    let steps: usize = trace.episodes.iter().map(|e| e.actions.len()).sum();
+    println!(
+        "exported {} into {}{}: manifest.json, policy.npz, robobo_policy.py, calibrate_robobo.py, task.ron, \
+         machine.ron, reference.json ({} greedy episodes, {steps} steps)",
+        exported.run,
+        out.display(),
+        if exported.tracks_phase {
+            " (the policy observes the machine's phase: the manifest carries it)"
+        } else {
+            ""
+        },
+        trace.episodes.len()
+    );
+    Ok(())
+}
+
 fn train(args: TrainArgs) -> anyhow::Result<()> {
     let scenarios = Scenarios::new(&args.scenarios);
     let reward = grid::RewardVariant {
@@ -563,6 +600,7 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
             episodes: [(args.task.clone(), args.episodes)].into_iter().collect(),
             eval_episodes: args.eval_episodes,
             gifs: true,
+            deployable: args.deployable,
         },
     };
     let validated = grid::validate(preset, &scenarios)?;

@@ -1,6 +1,7 @@
 //! The root integration tests: one binary (faster links on two cores), one module per concern.
 
 mod cli_reference;
+mod export;
 mod fuzz;
 mod grid;
 mod learn_machine;

@@ -2,11 +2,12 @@
 //! `robobo_lab` (python/robobo_lab). It exposes a task composed with a reward machine (robobo-compose's
 //! composition, in `src/compose.rs`), a vector of them stepped on a thread pool with the GIL released, and
 //! reward-fsm's machines on their own, for any environment, the smallest machine that explains labelled
-//! episodes (reward-inference, in `src/learn.rs`), and the course's simulated Robobo on robobo-sim
-//! (`src/robobo.rs`). The Gymnasium classes are the Python layer's.
+//! episodes (reward-inference, in `src/learn.rs`), a trained run's policy bundle (robobo-export, in
+//! `src/export.rs`), and the course's simulated Robobo on robobo-sim (`src/robobo.rs`). The Gymnasium classes are the Python layer's.
 
 mod compose;
 mod env;
+mod export;
 mod learn;
 mod machine;
 mod robobo;
@@ -114,8 +115,8 @@ fn native_steps_per_second(
 ///
 /// ``ShapedEnv`` is one arena task composed with a reward machine, ``NativeVectorEnv`` many of them
 /// stepped on a thread pool, ``RewardMachine`` a reward machine for any environment, ``learn_machine``
-/// the smallest machine that explains labelled episodes, and ``NativeRobobo`` the learning-machines
-/// course's simulated Robobo. The pure-Python package wraps them as Gymnasium environments
+/// the smallest machine that explains labelled episodes, ``export_policy`` a trained run's policy bundle,
+/// and ``NativeRobobo`` the learning-machines course's simulated Robobo. The pure-Python package wraps them as Gymnasium environments
 /// (``robobo_lab.RoboboEnv``, ``robobo_lab.VectorEnv``) and as the course's interface
 /// (``robobo_lab.SimulationRobobo``); use those unless you need the raw arrays.
 #[pymodule]
@@ -129,6 +130,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<machine::RewardMachine>()?;
     m.add_class::<machine::MachineStep>()?;
     m.add_function(wrap_pyfunction!(learn::learn_machine, m)?)?;
+    m.add_function(wrap_pyfunction!(export::export_policy, m)?)?;
     m.add_class::<robobo::NativeRobobo>()?;
     m.add_function(wrap_pyfunction!(robobo::course_ir_layout, m)?)?;
     m.add_function(wrap_pyfunction!(robobo::ir_sensor_poses, m)?)?;

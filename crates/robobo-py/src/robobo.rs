@@ -498,7 +498,9 @@ impl NativeRobobo {
     /// Returns:
     ///     dict: ``moves`` (every move, sleep and blocking turn counts as one), ``collisions`` (moves
     ///     that touched a wall or obstacle), ``distance_travelled`` and ``distance_without_collision``
-    ///     (m), ``food_collected`` (int) and ``delivered`` (bool).
+    ///     (m), ``food_collected`` (int), ``delivered`` (bool), ``cells_visited`` (int: the 10 cm cells
+    ///     entered while touching nothing) and ``primary`` (float: the task's own metric, as a grid's
+    ///     ``final_metric`` averages it).
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = self.env.episode_metrics();
         let d = PyDict::new(py);
@@ -508,6 +510,8 @@ impl NativeRobobo {
         d.set_item("distance_without_collision", m.distance_without_collision)?;
         d.set_item("food_collected", m.food_collected)?;
         d.set_item("delivered", m.delivered)?;
+        d.set_item("cells_visited", m.cells_visited)?;
+        d.set_item("primary", m.primary)?;
         Ok(d)
     }
 }

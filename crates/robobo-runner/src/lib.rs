@@ -78,7 +78,8 @@ pub use plan::{RunKey, Shard, ShardSpec, SlurmArrayError, runs_of, task_label};
 pub use preset::{MAX_EPISODES, MAX_SEEDS, Preset, PresetFile, RewardVariant};
 pub use record::{EpisodeFigures, EpisodeRow, RunResult, read_episodes};
 pub use results::{
-    EvalReport, MergeOutcome, collect_results, describe, evaluate_run_dir, merge, write_report,
+    EvalReport, GreedyEpisode, GreedyTrace, MergeOutcome, collect_results, describe, evaluate_run_dir,
+    greedy_trace, merge, write_report,
 };
 pub use run::{
     EVAL_SEED_BASE, PROBE_SEED_BASE, PROBE_SIZE, PROBE_STRIDE, RunConfig, RunSetup, TrainedRun, Validated,

@@ -34,6 +34,11 @@ pub struct PresetFile {
     /// Whether to render a GIF of each cell's final greedy policy (seed `first_seed`).
     #[serde(default = "default_true")]
     pub gifs: bool,
+    /// Train on the deployable observation (`robobo_sim::interface`): each task's IR sensors become the
+    /// course interface's 16-ray layout ([`robobo_sim::interface::COURSE_IR`]), so that the policy sees
+    /// what `IRobobo.read_irs()` gives and `robobo-lab export` can carry it to the robot. Default `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub deployable: bool,
 }
 
 fn default_true() -> bool {

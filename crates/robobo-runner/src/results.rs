@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use super::plan::Shard;
 use super::read_result;
 use super::record::RunResult;
-use super::run::{EVAL_SEED_BASE, evaluate, load_trained};
+use super::run::{EVAL_SEED_BASE, agent_error, evaluate, load_trained};
 use super::slice::{SLICE_FILE, SliceManifest, manifest_path};
 use crate::error::{Error, Result};
 use crate::files::{copy_atomic, is_temporary, remove_temporaries};
@@ -312,6 +312,71 @@ impl fmt::Display for EvalReport {
             self.metric, self.collisions
         )
     }
+}
+
+/// One greedy episode of a run, step by step: what a bundle's runner must reproduce.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GreedyEpisode {
+    /// The episode's seed.
+    pub seed: u64,
+    /// The action taken at each step, in order.
+    pub actions: Vec<usize>,
+    /// The reward machine's phase the policy saw at each step (index into the machine's phases), whether
+    /// or not it observes it.
+    pub phases: Vec<usize>,
+    /// The task metric the episode reached.
+    pub metric: f64,
+}
+
+/// A run's greedy evaluation episodes, on the run's own evaluation seeds, as `reference.json` of an
+/// exported bundle holds them.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GreedyTrace {
+    /// The run's id.
+    pub run: String,
+    /// The task metric's name.
+    pub metric: String,
+    /// The episodes, in seed order.
+    pub episodes: Vec<GreedyEpisode>,
+}
+
+/// Plays the run in `dir` greedily on its evaluation seeds (those of its `result.json`'s `eval_metric`)
+/// and records every action.
+pub fn greedy_trace(dir: &Path) -> Result<GreedyTrace> {
+    let mut trained = load_trained(dir)?;
+    let action = robobo_sim::signal_index("action").unwrap_or(usize::MAX);
+    let mut episodes = Vec::new();
+    for i in 0..u64::from(trained.config.eval_episodes) {
+        let seed = EVAL_SEED_BASE + i;
+        let (mut actions, mut phases) = (Vec::new(), Vec::new());
+        trained
+            .dqn
+            .play(&mut trained.env, seed, agent::Mode::Greedy, |env| {
+                // -1 after the reset; the index of the action just taken after each step.
+                if let Some(&a) = env.sim().signals().get(action)
+                    && a >= 0.0
+                {
+                    actions.push(a as usize);
+                }
+                phases.push(env.machine().phase());
+                std::ops::ControlFlow::Continue(())
+            })
+            .map_err(agent_error(&trained.config.id))?;
+        // The phase after the last step was seen by no action.
+        phases.truncate(actions.len());
+        episodes.push(GreedyEpisode {
+            seed,
+            actions,
+            phases,
+            metric: trained.env.metrics().primary,
+        });
+    }
+    let (metric, _) = trained.task.kind.primary_metric();
+    Ok(GreedyTrace {
+        run: trained.config.id,
+        metric: metric.to_string(),
+        episodes,
+    })
 }
 
 /// Evaluates the run in `dir` greedily on `episodes` seeds that training and the grid's evaluation never

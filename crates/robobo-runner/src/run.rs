@@ -218,7 +218,7 @@ impl Validated {
         RunSetup {
             episodes: self.preset.file.episodes[&key.task],
             eval_episodes: self.preset.file.eval_episodes,
-            task: task.value.clone(),
+            task: deployable_task(task.value.clone(), self.preset.file.deployable),
             machine: machine.value.clone(),
             agent: agent.clone(),
             config: RunConfig {
@@ -227,6 +227,7 @@ impl Validated {
                 reward: key.reward.label(),
                 seed: key.seed,
                 phase_observation: key.reward.phase_observation,
+                deployable: self.preset.file.deployable,
                 episodes: self.preset.file.episodes[&key.task],
                 eval_episodes: self.preset.file.eval_episodes,
                 task_file: task.path.display().to_string(),
@@ -239,6 +240,14 @@ impl Validated {
             key,
         }
     }
+}
+
+/// `task` as a run trains on it: with the course interface's IR sensors when the run is `deployable`.
+fn deployable_task(mut task: Task, deployable: bool) -> Task {
+    if deployable {
+        task.ir = robobo_sim::interface::COURSE_IR;
+    }
+    task
 }
 
 /// A run's exact configuration, written as its `config.ron`: with the full text of its task and machine
@@ -255,6 +264,10 @@ pub struct RunConfig {
     pub seed: u64,
     /// Whether the machine's phase is appended to the observation.
     pub phase_observation: bool,
+    /// Whether the run trained on the deployable observation (the preset's `deployable`): the task's IR
+    /// is then the course interface's. A `config.ron` without the field reads it as `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub deployable: bool,
     /// Training episodes.
     pub episodes: u32,
     /// Greedy evaluation episodes.
@@ -274,6 +287,16 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
+    /// The task the run trained on: its `task_text`, with the course interface's IR when `deployable`.
+    /// `path` (the `config.ron` read) names it in errors.
+    pub fn task(&self, path: &Path) -> Result<Task> {
+        let task = Task::from_ron_str(&self.task_text, &self.task_file).map_err(|source| Error::Sim {
+            context: path.display().to_string(),
+            cause: source,
+        })?;
+        Ok(deployable_task(task, self.deployable))
+    }
+
     /// The text of `config.ron`. An error rather than an empty text if serialising ever failed: an
     /// empty config would equal an emptied `config.ron` in [`RunSetup::check_same_config`].
     fn to_ron(&self) -> Result<String> {
@@ -341,7 +364,7 @@ impl RunSetup {
     }
 }
 
-fn agent_error(context: &str) -> impl Fn(agent::Error) -> Error + '_ {
+pub(crate) fn agent_error(context: &str) -> impl Fn(agent::Error) -> Error + '_ {
     move |source| Error::Agent {
         context: context.to_string(),
         cause: source,
@@ -524,10 +547,7 @@ pub fn load_trained(dir: &Path) -> Result<TrainedRun> {
         column: e.span.start.col,
         message: e.code.to_string(),
     })?;
-    let task = Task::from_ron_str(&config.task_text, &config.task_file).map_err(|source| Error::Sim {
-        context: path.display().to_string(),
-        cause: source,
-    })?;
+    let task = config.task(&path)?;
     let machine = Machine::from_source(&config.machine_text, &config.machine_file).map_err(|source| {
         Error::Machine {
             context: path.display().to_string(),

@@ -11,6 +11,8 @@
   (reward-fsm) for any Gymnasium env.
 - ``robobo_lab.learn_machine(episodes)``: the reward machine with the fewest states that explains
   episodes of ``(labels, reward[, terminated])`` steps (reward-inference), as a ``RewardMachine``.
+- ``robobo_lab.export_policy(run_dir, out)``: a trained deployable run as a policy bundle that acts on the
+  real Robobo with numpy alone (robobo-export; ``crates/robobo-export/BUNDLE.md``).
 
 The simulator, the reward machines, their inference and their composition are the Rust crates' own
 (robobo-sim, reward-fsm, reward-inference, and robobo-compose's ``ShapedTask``); nothing of them is
@@ -22,6 +24,7 @@ from ._native import (
     RewardMachine,
     RewardMachineError,
     ShapedEnv,
+    export_policy,
     learn_machine,
     reward_names,
     task_names,
@@ -34,6 +37,7 @@ __all__ = [
     "RewardMachineError",
     "ShapedEnv",
     "SimulationRobobo",
+    "export_policy",
     "learn_machine",
     "reward_names",
     "task_names",

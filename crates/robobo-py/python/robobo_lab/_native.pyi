@@ -3,6 +3,7 @@
 # checks these stubs against the built module: a change of a #[pyfunction], #[pyclass] or #[pymethods]
 # signature must change this file too.
 
+import os
 from collections.abc import Iterable, Sequence
 from typing import Any, SupportsIndex, TypedDict, Union, final
 
@@ -43,6 +44,8 @@ class _RoboboMetrics(TypedDict):
     distance_without_collision: float
     food_collected: int
     delivered: bool
+    cells_visited: int
+    primary: float
 
 class _CourseIrLayout(TypedDict):
     columns: int
@@ -68,6 +71,7 @@ __all__ = [
     "RewardMachine",
     "MachineStep",
     "learn_machine",
+    "export_policy",
     "NativeRobobo",
     "course_ir_layout",
     "ir_sensor_poses",
@@ -86,6 +90,7 @@ def learn_machine(
     tolerance: float = 1e-9,
     time_limit: float | None = None,
 ) -> RewardMachine: ...
+def export_policy(run_dir: str | os.PathLike[str], out: str | os.PathLike[str]) -> list[str]: ...
 def course_ir_layout() -> _CourseIrLayout: ...
 def ir_sensor_poses() -> list[tuple[str, float, float, float]]: ...
 @final

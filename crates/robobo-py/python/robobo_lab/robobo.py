@@ -503,7 +503,8 @@ class SimulationRobobo:
         Returns:
             ``moves`` (every move, sleep and blocking turn counts as one), ``collisions`` (moves that
             touched a wall or obstacle), ``distance_travelled`` and ``distance_without_collision`` (m),
-            ``food_collected`` and ``delivered``.
+            ``food_collected``, ``delivered``, ``cells_visited`` (the 10 cm cells entered while touching
+            nothing) and ``primary`` (the task's own metric, as a grid's ``final_metric`` averages it).
         """
         return cast(Dict[str, Any], self._native.metrics())
 
