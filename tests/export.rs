@@ -15,7 +15,7 @@ fn read_npz(path: &Path) -> Vec<(String, Vec<usize>, Vec<f32>)> {
     let mut out = Vec::new();
     for i in 0..archive.len() {
         let mut entry = archive.by_index(i).unwrap();
-        let name = entry.name().trim_end_matches(".npy").to_string();
+        let name = entry.name().unwrap().trim_end_matches(".npy").to_string();
         let mut bytes = Vec::new();
         entry.read_to_end(&mut bytes).unwrap();
         assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00", "{name}");
