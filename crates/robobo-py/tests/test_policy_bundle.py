@@ -150,3 +150,86 @@ def test_export_refuses_a_phase_whose_rules_read_the_simulators_state(tmp_path):
     code, out = robobo_lab_cli("export", str(run), "--out", str(tmp_path / "b"))
     assert code != 0
     assert "cannot export: machine rule `close`: it reads `block_distance`, which needs the simulator's state" in out
+
+
+def test_the_manifests_ir_tables_are_what_the_simulated_robot_reads_at_those_placements(bundles, tmp_path):
+    from robobo_lab.robobo import Orientation, Position
+    from test_policy_runner import empty_arena, place_pose
+
+    manifest = json.loads((bundles["push_home__state_machine_with_phase__s0"] / "manifest.json").read_text())
+    task, half = empty_arena(tmp_path)
+    sim = robobo_lab.SimulationRobobo(task=task, seed=0)
+    sim.play_simulation()
+    sim.set_position(Position(0.0, 0.0, 0.0), Orientation(yaw=0.0))
+    np.testing.assert_allclose(sim.read_irs(), manifest["ir"]["nothing_near"], rtol=1e-4)
+    wall = manifest["ir"]["wall"]
+    for side in ("front", "back"):
+        for distance, expected in zip(wall["distances_m"], wall[side]):
+            x, y, yaw = place_pose(half, side, distance)
+            sim.set_position(Position(x, y, 0.0), Orientation(yaw=yaw))
+            np.testing.assert_allclose(sim.read_irs(), expected, rtol=1e-4, err_msg=f"{side} {distance} m")
+
+
+def load_calibrate(bundle):
+    """The bundle's own calibrate_robobo module."""
+    spec = importlib.util.spec_from_file_location(f"calibrate_robobo_{bundle.name}", bundle / "calibrate_robobo.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_calibrated_on_a_distorted_robot_an_exported_policy_sees_and_does_what_it_did_natively(bundles, tmp_path):
+    """The procedure end to end on exported bundles and a hardware-like robot (per-sensor gains 0.3..3 and
+    offsets 0..50 over the simulator's readings, 1 % noise while recording): record at the manifest's
+    placements, fit, and run with the calibration file."""
+    from robobo_lab.robobo import Orientation, Position
+    from test_policy_runner import GAIN, OFFSET, Distorted, empty_arena, place_pose
+
+    bundle = bundles["collect__observation__s0"]
+    runner, calibrate_robobo = load_runner(bundle), load_calibrate(bundle)
+    task, half = empty_arena(tmp_path)
+    sim = robobo_lab.SimulationRobobo(task=task, seed=0)
+    sim.play_simulation()
+
+    def place(side, distance):
+        x, y, yaw = place_pose(half, side, distance)
+        sim.set_position(Position(x, y, 0.0), Orientation(yaw=yaw))
+
+    recording = Distorted(sim, GAIN, OFFSET, None, 0.0, 0.01, seed=7)
+    fitted = calibrate_robobo.calibrate_ir(recording, runner.Policy.load(str(bundle)), place, samples=5)
+    np.testing.assert_allclose(fitted.gain, GAIN, rtol=0.01)
+    np.testing.assert_allclose(fitted.offset, OFFSET, atol=0.5)
+    assert not any(fitted.dead)
+    fitted.save(str(tmp_path / "fitted.json"))
+    exact = runner.Calibration(gain=GAIN, offset=OFFSET, dead=[False] * 8, rms_residual=[0.0] * 8)
+    exact.save(str(tmp_path / "exact.json"))
+
+    for run in RUNS:
+        bundle = bundles[run]
+        reference = json.loads((bundle / "reference.json").read_text())
+        for episode in reference["episodes"]:
+            def robot():
+                inner = robobo_lab.SimulationRobobo(task=str(bundle / "task.ron"), seed=episode["seed"])
+                inner.play_simulation()
+                return inner, Distorted(inner, GAIN, OFFSET, None, 0.0, 0.0, seed=0)
+
+            # With the robot's true gains and offsets, the policy on the distorted readings is the native one.
+            inner, distorted = robot()
+            policy = runner.Policy.load(str(bundle), calibration=str(tmp_path / "exact.json"))
+            assert policy.run(distorted, len(episode["actions"])) == episode["actions"], (run, episode["seed"])
+            assert inner.metrics()["primary"] == pytest.approx(episode["metric"], abs=1e-9)
+            # With the fitted ones, along the native episode every reading it sees is the simulator's
+            # within 1.5 % (and 0.2 of a unit, for the readings near 0).
+            inner, distorted = robot()
+            policy = runner.Policy.load(str(bundle), calibration=str(tmp_path / "fitted.json"))
+            for action in episode["actions"]:
+                seen = policy.ir_values(distorted.read_irs())
+                np.testing.assert_allclose(seen, inner.read_irs(), rtol=0.015, atol=0.2)
+                left, right, millis = _command(policy, action)
+                inner.move_blocking(left, right, millis)
+
+
+def _command(policy, action):
+    """The wheel command of action ``action`` of the bundle's table."""
+    entry = policy.manifest["actions"][action]
+    return entry["left"], entry["right"], entry["millis"]

@@ -621,7 +621,7 @@ def place_pose(half_arena, side, distance):
 
 class Distorted:
     """A hardware-like robot around a simulated one, with only IRobobo's methods: each IR reading
-    ``(gain * sim + offset) * (1 + noise)``, one sensor dead (a constant), the camera and wheels as they are."""
+    ``(gain * sim + offset) * (1 + noise)``, sensor ``dead`` (unless None) reading a constant, the camera and wheels as they are."""
 
     def __init__(self, inner, gain, offset, dead, dead_value, noise, seed):
         self.inner, self.gain, self.offset = inner, np.asarray(gain), np.asarray(offset)
@@ -631,7 +631,8 @@ class Distorted:
     def read_irs(self):
         sim = np.asarray(self.inner.read_irs())
         raw = (self.gain * sim + self.offset) * (1 + self.noise * self.rng.standard_normal(8))
-        raw[self.dead] = self.dead_value
+        if self.dead is not None:
+            raw[self.dead] = self.dead_value
         return [float(v) for v in raw]
 
     def read_image_front(self):
