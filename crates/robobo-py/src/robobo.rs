@@ -296,9 +296,11 @@ impl NativeRobobo {
     ///     order, top row first.
     fn read_image_front<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
         self.env.render_camera_now();
-        let camera = self.env.camera_image();
-        let (w, h) = (camera.width(), camera.height());
-        let bgr = camera.to_bgr();
+        let (w, h) = (
+            self.env.task().camera.width as usize,
+            self.env.task().camera.height as usize,
+        );
+        let bgr = self.env.camera_bgr();
         numpy::PyArray1::from_vec(py, bgr)
             .reshape([h, w, 3])
             .map_err(|e| PyValueError::new_err(e.to_string()))

@@ -10,6 +10,7 @@ use crate::error::{ErrorKind, SimError};
 use crate::geometry::{Vec2, wrap_angle};
 use crate::kind::StepFacts;
 use crate::metrics::{EpisodeMetrics, zero_metrics};
+use crate::randomize::{Deviations, IrDeviation};
 use crate::robot;
 use crate::sensors::{CameraFeatures, CameraImage, IrRays, SceneItem, gather_scene, ir_readings};
 use crate::signals::{NUM_SIGNALS, SIGNAL_NAMES, idx};
@@ -88,6 +89,12 @@ pub struct Env {
     diagonal: f64,
     /// The task's success so far (a touch task: whether the goal contact happened).
     success: bool,
+    /// This episode's robot and world, drawn from the task's `randomize` (`None` without one).
+    deviations: Option<Deviations>,
+    /// The per-step part of the IR randomization (with `deviations`).
+    ir_deviation: Option<IrDeviation>,
+    /// With latency: the wheel commands waiting to drive, oldest first.
+    pending: std::collections::VecDeque<(f64, f64)>,
 }
 
 impl Env {
@@ -125,6 +132,9 @@ impl Env {
             coverage: Coverage::new(task.arena_size),
             diagonal: task.arena_size * std::f64::consts::SQRT_2,
             success: false,
+            deviations: None,
+            ir_deviation: None,
+            pending: std::collections::VecDeque::new(),
         };
         env.reset(0);
         Ok(env)
@@ -142,10 +152,24 @@ impl Env {
         episode_rng.set_stream(1);
         self.noise = ChaCha8Rng::seed_from_u64(seed);
         self.noise.set_stream(2);
-        self.world = World::build(
-            &self.task,
-            draw_layout(&self.task, &mut layout_rng, &mut episode_rng),
-        );
+        // Randomization draws from streams of its own (3 and 4), so the layout and start are the
+        // nominal task's for the same seed.
+        self.deviations = self.task.randomize.as_ref().map(|r| r.draw(seed));
+        self.ir_deviation = self.task.randomize.as_ref().map(|_| IrDeviation::new(seed));
+        self.pending.clear();
+        let layout = draw_layout(&self.task, &mut layout_rng, &mut episode_rng);
+        self.world = match (&self.deviations, &self.task.block) {
+            (Some(d), Some(block)) if d.friction != 1.0 || d.mass != 1.0 => {
+                let mut task = self.task.clone();
+                task.block = Some(crate::BlockSpec {
+                    friction: block.friction * d.friction,
+                    mass: block.mass * d.mass,
+                    ..*block
+                });
+                World::build(&task, layout)
+            }
+            _ => World::build(&self.task, layout),
+        };
         self.done = false;
         self.last_action = None;
         self.wheels = (0.0, 0.0);
@@ -186,8 +210,25 @@ impl Env {
             return Err(SimError::new(ErrorKind::EpisodeOver));
         }
         self.last_action = Some(action);
+        let commanded = (drive.left, drive.right);
+        let drive = match &self.deviations {
+            None => drive,
+            Some(d) => {
+                // Latency: the command drives once `latency` later ones have been given; until then the
+                // wheels keep the command before it (still, at the start of an episode).
+                self.pending.push_back(commanded);
+                let (left, right) = if self.pending.len() > d.latency as usize {
+                    self.pending.pop_front().unwrap_or_default()
+                } else {
+                    (0.0, 0.0)
+                };
+                let (left, right) = d.wheels(left, right);
+                Drive::new(left, right)
+            }
+        };
         let terminated = self.hold(
             drive,
+            commanded,
             self.task.physics.substeps,
             self.task.physics.action_duration,
         );
@@ -233,7 +274,14 @@ impl Env {
             });
         }
         let (left, right) = (left.clamp(-100.0, 100.0), right.clamp(-100.0, 100.0));
-        let drive = Drive::new(left, right);
+        // The motors' deviations apply; latency does not (the course's blocking move has none to model).
+        let drive = match &self.deviations {
+            Some(d) => {
+                let (l, r) = d.wheels(left, right);
+                Drive::new(l, r)
+            }
+            None => Drive::new(left, right),
+        };
         self.last_action = None;
         // At most 2^32 physics steps (over six years at 0.05 s) per call.
         let substeps = steps.min(f64::from(u32::MAX)) as u32;
@@ -245,7 +293,7 @@ impl Env {
         } else {
             stepped
         };
-        let terminated = self.hold(drive, substeps, duration);
+        let terminated = self.hold(drive, (left, right), substeps, duration);
         Ok(StepResult {
             terminated,
             truncated: false,
@@ -360,12 +408,39 @@ impl Env {
     /// [`Env::set_camera_on_demand`]).
     pub fn render_camera_now(&mut self) {
         self.features = render_camera_into(&mut self.camera, &self.scene, &self.world, &self.task);
+        if let Some(d) = self.deviations.as_ref().filter(|d| d.changes_colours()) {
+            // This episode's camera shows other colours: its features are counted from what it shows,
+            // with the deployable observation's colour classes.
+            let bgr = camera_bgr(&self.camera, Some(d));
+            let image = crate::interface::BgrImage {
+                bytes: &bgr,
+                height: self.camera.height(),
+                width: self.camera.width(),
+            };
+            let grid = (self.camera.width(), self.camera.height());
+            if let Ok(features) =
+                crate::interface::camera_features(image, grid, &crate::interface::ColourClasses::default())
+            {
+                self.features = features;
+            }
+        }
+    }
+
+    /// The camera's current frame as `IRobobo.read_image_front()` gives it (BGR, `height x width x 3`),
+    /// in this episode's colours when the task randomizes them.
+    pub fn camera_bgr(&self) -> Vec<u8> {
+        camera_bgr(&self.camera_image(), self.deviations.as_ref())
+    }
+
+    /// This episode's robot and world, drawn from the task's `randomize`; `None` without one.
+    pub fn deviations(&self) -> Option<&Deviations> {
+        self.deviations.as_ref()
     }
 
     /// Holds `drive` for `substeps` physics steps lasting `duration` (s) in all, then senses and updates
     /// the metrics and signals; returns whether the task's own end condition holds. The one drive loop of
     /// [`Env::step`] and [`Env::drive`].
-    fn hold(&mut self, drive: Drive, substeps: u32, duration: f64) -> bool {
+    fn hold(&mut self, drive: Drive, commanded: (f64, f64), substeps: u32, duration: f64) -> bool {
         let (start, start_heading) = self.world.robot_pose();
         let mut previous = start;
         let mut path = 0.0f64;
@@ -378,7 +453,7 @@ impl Env {
         let mut contact = None;
         let mut wall_hit = false;
         let dt = self.task.physics.dt as f32;
-        self.wheels = (drive.left, drive.right);
+        self.wheels = commanded;
         // The encoders turn with the commanded rim speeds (a blocked robot's wheels slip, as a motor
         // holding its target velocity would).
         let rim =
@@ -458,7 +533,12 @@ impl Env {
 
     /// Per observation value, the closed interval it always lies in.
     pub fn observation_bounds(&self) -> Vec<(f32, f32)> {
-        let ir_max = f64::from(self.task.ir.rays_per_sensor()) * robot::ir_intensity(0.0);
+        // A randomized robot's readings (gains, offsets, noise, another curve) have no finite bound.
+        let ir_max = if self.task.randomize.is_some() {
+            f64::INFINITY
+        } else {
+            f64::from(self.task.ir.rays_per_sensor()) * robot::ir_intensity(0.0)
+        };
         let mut bounds = Vec::with_capacity(self.observation.len());
         for part in &self.task.observation {
             match *part {
@@ -559,6 +639,11 @@ impl Env {
                 let gauss = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
                 *value = (*value * (1.0 + std * gauss).max(0.0)).min(saturation);
             }
+        }
+        if let (Some(spec), Some(d), Some(ir)) =
+            (&self.task.randomize, &self.deviations, &mut self.ir_deviation)
+        {
+            ir.apply(spec, d, &mut self.ir);
         }
         if !self.camera_on_demand && !self.camera_colourless {
             self.render_camera_now();
@@ -706,6 +791,18 @@ fn luma(red: u8, green: u8, blue: u8) -> f32 {
 
 /// Renders `frame` from the robot's pose in `world` with `task`'s camera mount and returns its colour
 /// features.
+/// `frame` in BGR, each pixel's colour changed by `deviations`.
+fn camera_bgr(frame: &CameraImage, deviations: Option<&Deviations>) -> Vec<u8> {
+    let mut bgr = frame.to_bgr();
+    if let Some(d) = deviations.filter(|d| d.changes_colours()) {
+        for pixel in bgr.chunks_exact_mut(3) {
+            let [r, g, b] = d.colour([pixel[2], pixel[1], pixel[0]]);
+            pixel.copy_from_slice(&[b, g, r]);
+        }
+    }
+    bgr
+}
+
 fn render_camera_into(
     frame: &mut CameraImage,
     scene: &[SceneItem],

@@ -77,6 +77,7 @@ pub mod interface;
 mod kind;
 mod metrics;
 mod placement;
+mod randomize;
 mod render;
 mod robot;
 mod sensors;
@@ -95,6 +96,7 @@ pub use grasp::{
     MAX_GRASP_VALUE, MAX_TOUCH_BUCKETS,
 };
 pub use metrics::EpisodeMetrics;
+pub use randomize::{Deviations, MAX_LATENCY, Randomization, Range};
 pub use render::{GifRecorder, render_camera, render_frame, render_top_down, save_png};
 pub use robot::{IR_SENSORS, IrPose, ir_intensity, wheel_kinematics};
 pub use sensors::{CameraFeatures, CameraImage, Material};

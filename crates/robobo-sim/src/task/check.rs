@@ -198,6 +198,9 @@ pub(super) fn check(task: &Task, bad: &dyn Fn(&str, String) -> SimError) -> Resu
     // Up to 16: the course simulator's count per sensor (robobo-py's SimulationRobobo uses it).
     in_range("ir.rays", f64::from(task.ir.rays), 1.0, 16.0)?;
     in_range("ir.fan_deg", task.ir.fan_deg, 0.0, 90.0)?;
+    if let Some(randomize) = &task.randomize {
+        randomize.check(&|field, message| bad(&format!("randomize.{field}"), message))?;
+    }
     if let IrNoise::Multiplicative { std } = task.ir.noise {
         in_range("ir.noise.std", std, 0.0, 1.0)?;
     }

@@ -34,6 +34,8 @@ pub(super) mod raw {
         pub camera: Camera,
         pub actions: Vec<ActionSpec>,
         pub observation: Vec<ObservationPart>,
+        #[serde(default)]
+        pub randomize: Option<crate::Randomization>,
     }
 
     #[derive(Debug, Deserialize)]
@@ -189,6 +191,7 @@ pub(super) fn compile(raw: raw::Task, source: &str, origin: &str) -> Result<Task
         },
         actions: raw.actions,
         observation: raw.observation,
+        randomize: raw.randomize,
     };
     check(&task, &|field, message| {
         SimError::invalid(origin, source, field, message)

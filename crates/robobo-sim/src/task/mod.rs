@@ -312,6 +312,9 @@ pub struct Task {
     pub actions: Vec<ActionSpec>,
     /// The observation's parts, in order.
     pub observation: Vec<ObservationPart>,
+    /// Domain randomization: the ranges each episode's robot and world are drawn from; `None` (the
+    /// default) draws nothing and changes nothing.
+    pub randomize: Option<crate::Randomization>,
 }
 
 impl Task {
