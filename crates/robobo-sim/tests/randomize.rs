@@ -24,8 +24,11 @@ fn actions(n: usize, count: usize, seed: u64) -> Vec<usize> {
     (0..count).map(|_| rng.random_range(0..n)).collect()
 }
 
-/// Steps `env` through `actions` from `seed`, recording (IR, pose, observation) after the reset and each step.
-fn play(env: &mut Env, seed: u64, actions: &[usize]) -> Vec<([f64; 8], (f64, f64, f64), Vec<f32>)> {
+/// What a step shows: the IR readings, the pose and the observation.
+type Seen = ([f64; 8], (f64, f64, f64), Vec<f32>);
+
+/// Steps `env` through `actions` from `seed`, recording what it shows after the reset and each step.
+fn play(env: &mut Env, seed: u64, actions: &[usize]) -> Vec<Seen> {
     env.reset(seed);
     let mut out = vec![(env.ir(), env.robot_pose(), env.observation().to_vec())];
     for &a in actions {
