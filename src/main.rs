@@ -601,6 +601,7 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
             eval_episodes: args.eval_episodes,
             gifs: true,
             deployable: args.deployable,
+            randomize: None,
         },
     };
     let validated = grid::validate(preset, &scenarios)?;

@@ -33,6 +33,7 @@ mod error;
 mod grasp_mdp;
 pub mod office;
 pub mod reward_machines;
+pub mod robustness;
 pub mod seed000;
 pub mod seed001;
 pub mod seed002;

@@ -82,8 +82,8 @@ pub use results::{
     greedy_trace, merge, write_report,
 };
 pub use run::{
-    EVAL_SEED_BASE, PROBE_SEED_BASE, PROBE_SIZE, PROBE_STRIDE, RunConfig, RunSetup, TrainedRun, Validated,
-    episode_seed, load_trained, probe_set, validate,
+    EVAL_SEED_BASE, Evaluation, PROBE_SEED_BASE, PROBE_SIZE, PROBE_STRIDE, RunConfig, RunSetup, TrainedRun,
+    Validated, episode_seed, evaluate, load_trained, probe_set, validate,
 };
 pub use slice::{CodeVersion, SLICE_FILE, SliceManifest};
 pub use slurm::{

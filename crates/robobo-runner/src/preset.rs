@@ -39,6 +39,10 @@ pub struct PresetFile {
     /// what `IRobobo.read_irs()` gives and `robobo-lab export` can carry it to the robot. Default `false`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub deployable: bool,
+    /// Domain randomization for every task of the grid (a task file's `randomize`, see robobo-sim's
+    /// FORMAT.md), replacing the tasks' own. Default none: each task as its file says.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub randomize: Option<robobo_sim::Randomization>,
 }
 
 fn default_true() -> bool {
@@ -115,6 +119,12 @@ impl Preset {
         let invalid = |field: &str, message: String| invalid_at(field, field, message);
         if file.tasks.is_empty() {
             return Err(invalid("tasks", "lists no task".into()));
+        }
+        if let Some(randomize) = &file.randomize {
+            randomize.check(&|field, message| {
+                let field = format!("randomize.{field}");
+                invalid_at(&field, &field, message)
+            })?;
         }
         if file.rewards.is_empty() {
             return Err(invalid("rewards", "lists no reward machine".into()));

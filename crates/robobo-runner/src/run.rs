@@ -218,7 +218,11 @@ impl Validated {
         RunSetup {
             episodes: self.preset.file.episodes[&key.task],
             eval_episodes: self.preset.file.eval_episodes,
-            task: deployable_task(task.value.clone(), self.preset.file.deployable),
+            task: run_task(
+                task.value.clone(),
+                self.preset.file.deployable,
+                self.preset.file.randomize.as_ref(),
+            ),
             machine: machine.value.clone(),
             agent: agent.clone(),
             config: RunConfig {
@@ -228,6 +232,7 @@ impl Validated {
                 seed: key.seed,
                 phase_observation: key.reward.phase_observation,
                 deployable: self.preset.file.deployable,
+                randomize: self.preset.file.randomize.clone(),
                 episodes: self.preset.file.episodes[&key.task],
                 eval_episodes: self.preset.file.eval_episodes,
                 task_file: task.path.display().to_string(),
@@ -242,10 +247,14 @@ impl Validated {
     }
 }
 
-/// `task` as a run trains on it: with the course interface's IR sensors when the run is `deployable`.
-fn deployable_task(mut task: Task, deployable: bool) -> Task {
+/// `task` as a run trains on it: with the course interface's IR sensors when the run is `deployable`, and
+/// the preset's domain randomization when it has one.
+fn run_task(mut task: Task, deployable: bool, randomize: Option<&robobo_sim::Randomization>) -> Task {
     if deployable {
         task.ir = robobo_sim::interface::COURSE_IR;
+    }
+    if let Some(randomize) = randomize {
+        task.randomize = Some(randomize.clone());
     }
     task
 }
@@ -268,6 +277,10 @@ pub struct RunConfig {
     /// is then the course interface's. A `config.ron` without the field reads it as `false`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub deployable: bool,
+    /// The preset's domain randomization, replacing the task's own (`None`: the task's). A `config.ron`
+    /// without the field reads it as `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub randomize: Option<robobo_sim::Randomization>,
     /// Training episodes.
     pub episodes: u32,
     /// Greedy evaluation episodes.
@@ -294,7 +307,7 @@ impl RunConfig {
             context: path.display().to_string(),
             cause: source,
         })?;
-        Ok(deployable_task(task, self.deployable))
+        Ok(run_task(task, self.deployable, self.randomize.as_ref()))
     }
 
     /// The text of `config.ron`. An error rather than an empty text if serialising ever failed: an

@@ -5,14 +5,14 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// A closed range `(min, max)` a value is drawn from uniformly each episode; `(x, x)` fixes it.
 pub type Range = (f64, f64);
 
 /// How each episode's robot and world deviate from the nominal ones (a task file's `randomize`, see
 /// FORMAT.md). Every field is optional in a file; the defaults change nothing.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Randomization {
     /// Each IR sensor's gain, drawn per sensor: its reading is multiplied by it.
@@ -75,8 +75,13 @@ impl Default for Randomization {
 pub const MAX_LATENCY: u32 = 10;
 
 impl Randomization {
-    /// Checks every range; `bad(field, message)` makes the error (`field` relative to `randomize`).
-    pub(crate) fn check<E>(&self, bad: &dyn Fn(&str, String) -> E) -> Result<(), E> {
+    /// Checks every range and value against its bounds (FORMAT.md); `bad(field, message)` makes the error,
+    /// `field` named relative to `randomize` (e.g. `ir_gain`). A task's own are checked with the task; a
+    /// grid preset checks the one it gives every task with this.
+    ///
+    /// # Errors
+    /// The first field out of bounds, or a range with its minimum above its maximum.
+    pub fn check<E>(&self, bad: &dyn Fn(&str, String) -> E) -> Result<(), E> {
         let range = |field: &str, (lo, hi): Range, min: f64, max: f64| {
             if !(lo.is_finite() && hi.is_finite()) || lo > hi || lo < min || hi > max {
                 Err(bad(
