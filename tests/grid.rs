@@ -520,7 +520,7 @@ fn bad_input_is_refused_before_training_with_the_valid_choices() {
     let cases: Vec<(Vec<String>, &str)> = vec![
         (
             vec!["grid".into(), "--preset".into(), "quik".into()],
-            "unknown preset \"quik\" (known: paper, quick, smoke)",
+            "unknown preset \"quik\" (known: deploy, deploy-smoke, paper, quick, smoke)",
         ),
         (
             vec![

@@ -182,7 +182,7 @@ fn the_binary_finds_its_scenarios_from_any_directory() {
     assert!(!unknown.status.success());
     let stderr = String::from_utf8_lossy(&unknown.stderr);
     assert!(
-        stderr.contains(r#"unknown preset "quik" (known: paper, quick, smoke)"#),
+        stderr.contains(r#"unknown preset "quik" (known: deploy, deploy-smoke, paper, quick, smoke)"#),
         "{stderr}"
     );
 }

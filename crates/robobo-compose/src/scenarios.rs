@@ -205,7 +205,10 @@ mod tests {
         // Nested names too, and the listing of an unknown name shows the built-in names.
         assert!(scenarios.resolve(Kind::Reward, "seed001/touch_any").is_ok());
         let unknown = scenarios.resolve(Kind::Grid, "quik").unwrap_err().to_string();
-        assert!(unknown.contains("known: paper, quick, smoke"), "{unknown}");
+        assert!(
+            unknown.contains("known: deploy, deploy-smoke, paper, quick, smoke"),
+            "{unknown}"
+        );
         // A local file overrides the built-in one of the same name.
         let tasks = empty.path().join("scenarios/tasks");
         std::fs::create_dir_all(&tasks).unwrap();
