@@ -46,12 +46,17 @@ def bundles(tmp_path_factory):
     return exported
 
 
-def load_runner(bundle):
-    """The bundle's own robobo_policy module (imported from its file, not from this repository)."""
-    spec = importlib.util.spec_from_file_location(f"robobo_policy_{bundle.name}", bundle / "robobo_policy.py")
+def load_module(bundle, name):
+    """The bundle's own copy of module ``name`` (imported from its file, not from this repository)."""
+    spec = importlib.util.spec_from_file_location(f"{name}_{bundle.name}", bundle / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def load_runner(bundle):
+    """The bundle's own robobo_policy module."""
+    return load_module(bundle, "robobo_policy")
 
 
 def act_out(bundle, episode):
@@ -115,11 +120,7 @@ def test_export_policy_from_python_writes_the_command_lines_bundle(bundles, tmp_
     assert sorted(a.files) == sorted(b.files) == [f"layer{l}.{p}" for l in range(3) for p in ("bias", "weight")]
     for name in a.files:
         assert a[name].dtype == np.float32 and np.array_equal(a[name], b[name])
-    assert a["layer0.weight"].shape == (128, manifest_input(ours)) and a["layer2.weight"].shape == (3, 128)
-
-
-def manifest_input(manifest):
-    return manifest["network"]["input"]
+    assert a["layer0.weight"].shape == (128, ours["network"]["input"]) and a["layer2.weight"].shape == (3, 128)
 
 
 def test_export_refuses_a_policy_trained_on_the_tasks_own_sensors(tmp_path):
@@ -170,14 +171,6 @@ def test_the_manifests_ir_tables_are_what_the_simulated_robot_reads_at_those_pla
             np.testing.assert_allclose(sim.read_irs(), expected, rtol=1e-4, err_msg=f"{side} {distance} m")
 
 
-def load_calibrate(bundle):
-    """The bundle's own calibrate_robobo module."""
-    spec = importlib.util.spec_from_file_location(f"calibrate_robobo_{bundle.name}", bundle / "calibrate_robobo.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_calibrated_on_a_distorted_robot_an_exported_policy_sees_and_does_what_it_did_natively(bundles, tmp_path):
     """The procedure end to end on exported bundles and a hardware-like robot (per-sensor gains 0.3..3 and
     offsets 0..50 over the simulator's readings, 1 % noise while recording): record at the manifest's
@@ -186,7 +179,7 @@ def test_calibrated_on_a_distorted_robot_an_exported_policy_sees_and_does_what_i
     from test_policy_runner import GAIN, OFFSET, Distorted, empty_arena, place_pose
 
     bundle = bundles["collect__observation__s0"]
-    runner, calibrate_robobo = load_runner(bundle), load_calibrate(bundle)
+    runner, calibrate_robobo = load_runner(bundle), load_module(bundle, "calibrate_robobo")
     task, half = empty_arena(tmp_path)
     sim = robobo_lab.SimulationRobobo(task=task, seed=0)
     sim.play_simulation()
