@@ -8,7 +8,7 @@
 
 use crate::error::{ErrorKind, SimError};
 use crate::robot::GAZEBO_IR_GRID;
-use crate::sensors::CameraFeatures;
+use crate::sensors::{CameraFeatures, PixelCounts};
 use crate::task::{IrNoise, IrSpec, ObservationPart, Task};
 
 /// The IR sensors of the course interface: 16 rays per sensor, as the course simulator's scene gives each
@@ -174,19 +174,13 @@ pub fn camera_features(
             }
         }
     }
-    let pct = |count: usize, of: usize| {
-        if of == 0 {
-            0.0
-        } else {
-            100.0 * count as f64 / of as f64
-        }
-    };
-    Ok(CameraFeatures {
-        green: [0, 1, 2].map(|i| pct(green[i], columns[i] * h)),
-        red: [0, 1, 2].map(|i| pct(red[i], columns[i] * h)),
-        green_bottom: pct(green_bottom, (h - bottom_start) * w),
+    let counts = PixelCounts {
+        green,
+        red,
+        green_bottom,
         red_bottom,
-    })
+    };
+    Ok(CameraFeatures::from_counts(counts, columns, (w, h)))
 }
 
 /// Writes `task`'s observation computed from the interface: `irs` (the IR readings in the course's order

@@ -452,6 +452,42 @@ pub struct CameraFeatures {
     pub red_bottom: bool,
 }
 
+/// Pixel counts of one frame on a `w x h` grid, per vertical third and in the bottom third, from which
+/// [`CameraFeatures`] are the percentages.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct PixelCounts {
+    pub green: [usize; 3],
+    pub red: [usize; 3],
+    pub green_bottom: usize,
+    pub red_bottom: bool,
+}
+
+impl CameraFeatures {
+    /// The features of `counts` on a `(w, h)` grid whose thirds hold `third_columns` columns each: every
+    /// counter of the camera (the material mask's, the image's colour classes) ends here, so the thirds,
+    /// the bottom third (rows from `ceil(2 h / 3)`) and the percentages are computed once.
+    pub(crate) fn from_counts(
+        counts: PixelCounts,
+        third_columns: [usize; 3],
+        (w, h): (usize, usize),
+    ) -> Self {
+        let pct = |count: usize, of: usize| {
+            if of == 0 {
+                0.0
+            } else {
+                100.0 * count as f64 / of as f64
+            }
+        };
+        let bottom_rows = h - (2 * h).div_ceil(3);
+        CameraFeatures {
+            green: [0, 1, 2].map(|i| pct(counts.green[i], third_columns[i] * h)),
+            red: [0, 1, 2].map(|i| pct(counts.red[i], third_columns[i] * h)),
+            green_bottom: pct(counts.green_bottom, bottom_rows * w),
+            red_bottom: counts.red_bottom,
+        }
+    }
+}
+
 impl CameraImage {
     pub(crate) fn new(spec: &CameraSpec) -> Self {
         let (w, h) = (spec.width as usize, spec.height as usize);
@@ -635,19 +671,16 @@ impl CameraImage {
             green_bottom += green_low;
             red_bottom |= red_low > 0;
         }
-        let pct = |count: usize, of: usize| {
-            if of == 0 {
-                0.0
-            } else {
-                100.0 * count as f64 / of as f64
-            }
-        };
-        CameraFeatures {
-            green: [0, 1, 2].map(|i| pct(green[i], third_columns[i] * h)),
-            red: [0, 1, 2].map(|i| pct(red[i], third_columns[i] * h)),
-            green_bottom: pct(green_bottom, (h - bottom_start) * w),
-            red_bottom,
-        }
+        CameraFeatures::from_counts(
+            PixelCounts {
+                green,
+                red,
+                green_bottom,
+                red_bottom,
+            },
+            third_columns,
+            (w, h),
+        )
     }
 }
 
