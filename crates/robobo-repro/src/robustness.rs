@@ -388,16 +388,25 @@ pub fn run_study(args: &RobustnessArgs, code: &CodeVersion) -> Result<Robustness
     Ok(report)
 }
 
-/// Means over seeds with 95% bootstrap intervals, per cell, variant and perturbation.
-pub fn summarise(rows: &[EvalRow], perturbations: &[Perturbation]) -> Vec<SummaryRow> {
-    let mut cells: Vec<(&str, &str)> = Vec::new();
-    for r in rows {
-        if !cells.contains(&(r.task.as_str(), r.reward.as_str())) {
-            cells.push((&r.task, &r.reward));
+/// The distinct `(task, reward)` cells of `items`, in the order they first appear.
+fn cells_of<'a, T: 'a>(
+    items: &'a [T],
+    cell: impl Fn(&'a T) -> (&'a str, &'a str),
+) -> Vec<(&'a str, &'a str)> {
+    let mut cells = Vec::new();
+    for item in items {
+        let c = cell(item);
+        if !cells.contains(&c) {
+            cells.push(c);
         }
     }
+    cells
+}
+
+/// Means over seeds with 95% bootstrap intervals, per cell, variant and perturbation.
+pub fn summarise(rows: &[EvalRow], perturbations: &[Perturbation]) -> Vec<SummaryRow> {
     let mut out = Vec::new();
-    for (task, reward) in cells {
+    for (task, reward) in cells_of(rows, |r: &EvalRow| (r.task.as_str(), r.reward.as_str())) {
         for (variant, _) in VARIANTS {
             for p in perturbations {
                 let of: Vec<&EvalRow> = rows
@@ -447,20 +456,31 @@ fn find<'a>(
     })
 }
 
+/// One cell's result in a line: randomization's cost and gains, each the randomized minus the nominal
+/// policies' task metric (in the task's unit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Headline {
+    /// The task.
+    pub task: String,
+    /// The reward variant.
+    pub reward: String,
+    /// The nominal policies on the nominal robot.
+    pub nominal: f64,
+    /// On the nominal robot.
+    pub cost: f64,
+    /// The mean over the perturbed robots outside the training ranges.
+    pub gain_outside: f64,
+    /// The mean over the perturbed robots inside them.
+    pub gain_inside: f64,
+}
+
 /// Per cell: the randomized policies' cost on the nominal robot and their mean gain over the perturbed
-/// robots outside and inside the training ranges, each as randomized minus nominal policies' metric.
-pub fn headline(summary: &[SummaryRow]) -> Vec<(String, String, f64, f64, f64, f64)> {
-    let mut cells: Vec<(String, String)> = Vec::new();
-    for s in summary {
-        let cell = (s.task.clone(), s.reward.clone());
-        if !cells.contains(&cell) {
-            cells.push(cell);
-        }
-    }
-    cells
+/// robots outside and inside the training ranges.
+pub fn headline(summary: &[SummaryRow]) -> Vec<Headline> {
+    cells_of(summary, |s: &SummaryRow| (s.task.as_str(), s.reward.as_str()))
         .into_iter()
         .map(|(task, reward)| {
-            let cell = (task.as_str(), reward.as_str());
+            let cell = (task, reward);
             let metric = |variant: &str, s: &SummaryRow| {
                 find(summary, cell, variant, s.perturbation, s.size).map_or(f64::NAN, |r| r.metric)
             };
@@ -477,14 +497,14 @@ pub fn headline(summary: &[SummaryRow]) -> Vec<(String, String, f64, f64, f64, f
                     .collect();
                 robobo_report::mean(&d).unwrap_or(f64::NAN)
             };
-            (
-                task.clone(),
-                reward.clone(),
-                nominal_on_nominal,
+            Headline {
+                task: task.to_string(),
+                reward: reward.to_string(),
+                nominal: nominal_on_nominal,
                 cost,
-                gains(false),
-                gains(true),
-            )
+                gain_outside: gains(false),
+                gain_inside: gains(true),
+            }
         })
         .collect()
 }
@@ -524,22 +544,20 @@ pub fn markdown(args: &RobustnessArgs, report: &RobustnessReport) -> String {
     );
     md.push_str("| task | reward | nominal policy, nominal robot | cost of randomization there | gain on robots outside the ranges | gain inside |\n");
     md.push_str("| --- | --- | ---: | ---: | ---: | ---: |\n");
-    for (task, reward, base, cost, out, inside) in headline(&report.summary) {
+    for h in headline(&report.summary) {
         let _ = writeln!(
             md,
-            "| {task} | {reward} | {base:.2} | {cost:+.2} | {out:+.2} | {inside:+.2} |"
+            "| {} | {} | {:.2} | {:+.2} | {:+.2} | {:+.2} |",
+            h.task, h.reward, h.nominal, h.cost, h.gain_outside, h.gain_inside
         );
     }
     md.push_str(
         "\n(Gains and cost are randomized minus nominal policies' task metric, in the task's unit.)\n",
     );
-    let mut cells: Vec<(&str, &str, &str)> = Vec::new();
-    for r in &report.rows {
-        if !cells.iter().any(|c| c.0 == r.task && c.1 == r.reward) {
-            cells.push((&r.task, &r.reward, &r.metric_name));
-        }
-    }
-    for (task, reward, metric) in cells {
+    for (task, reward) in cells_of(&report.rows, |r: &EvalRow| (r.task.as_str(), r.reward.as_str())) {
+        let metric = (report.rows.iter())
+            .find(|r| r.task == task && r.reward == reward)
+            .map_or("", |r| r.metric_name.as_str());
         let _ = writeln!(md, "\n## {task}, {reward} ({metric}; collisions per episode)\n");
         md.push_str(
             "| robot | | nominal policies | randomized policies | collisions nominal / randomized |\n",
@@ -606,12 +624,7 @@ const RANDOMIZED_COLOUR: RGBColor = RGBColor(214, 96, 20);
 /// nominal and the randomized policies with their 95% intervals; the nominal robot is each kind's point at
 /// its nominal size.
 fn plot_robustness(path: &Path, summary: &[SummaryRow]) -> Result<()> {
-    let mut cells: Vec<(&str, &str)> = Vec::new();
-    for s in summary {
-        if !cells.contains(&(s.task.as_str(), s.reward.as_str())) {
-            cells.push((&s.task, &s.reward));
-        }
-    }
+    let cells = cells_of(summary, |s: &SummaryRow| (s.task.as_str(), s.reward.as_str()));
     let (columns, rows) = (KINDS.len(), cells.len().max(1));
     let (width, height) = (300 * columns as u32 + 40, 240 * rows as u32 + 80);
     Ok(render_png(path, (width, height), |root: &PlotArea<'_>| {
@@ -703,10 +716,10 @@ fn plot_robustness(path: &Path, summary: &[SummaryRow]) -> Result<()> {
 /// Runs the study and prints its headline table and where its files are.
 pub fn run_cli(args: &RobustnessArgs, code: &CodeVersion) -> Result<()> {
     let report = run_study(args, code)?;
-    for (task, reward, base, cost, out, inside) in headline(&report.summary) {
+    for h in headline(&report.summary) {
         println!(
-            "{task:10} {reward:14} nominal {base:8.2}  cost of randomization {cost:+8.2}  gain outside the ranges \
-             {out:+8.2}  inside {inside:+8.2}"
+            "{:10} {:14} nominal {:8.2}  cost of randomization {:+8.2}  gain outside the ranges {:+8.2}  inside {:+8.2}",
+            h.task, h.reward, h.nominal, h.cost, h.gain_outside, h.gain_inside
         );
     }
     for file in &report.files {
@@ -776,9 +789,14 @@ mod tests {
             row("randomized", "latency", 1.0, true, 5.5),
         ];
         let h = headline(&summary);
-        assert_eq!(
-            h,
-            vec![("collect".into(), "observation".into(), 6.0, -0.5, 1.5, 0.5)]
-        );
+        let expected = Headline {
+            task: "collect".into(),
+            reward: "observation".into(),
+            nominal: 6.0,
+            cost: -0.5,
+            gain_outside: 1.5,
+            gain_inside: 0.5,
+        };
+        assert_eq!(h, vec![expected]);
     }
 }
