@@ -155,19 +155,16 @@ def test_export_refuses_a_phase_whose_rules_read_the_simulators_state(tmp_path):
 
 def test_the_manifests_ir_tables_are_what_the_simulated_robot_reads_at_those_placements(bundles, tmp_path):
     from robobo_lab.robobo import Orientation, Position
-    from test_policy_runner import empty_arena, place_pose
+    from test_policy_runner import wall_robot
 
     manifest = json.loads((bundles["push_home__state_machine_with_phase__s0"] / "manifest.json").read_text())
-    task, half = empty_arena(tmp_path)
-    sim = robobo_lab.SimulationRobobo(task=task, seed=0)
-    sim.play_simulation()
+    sim, place, _ = wall_robot(tmp_path)
     sim.set_position(Position(0.0, 0.0, 0.0), Orientation(yaw=0.0))
     np.testing.assert_allclose(sim.read_irs(), manifest["ir"]["nothing_near"], rtol=1e-4)
     wall = manifest["ir"]["wall"]
     for side in ("front", "back"):
         for distance, expected in zip(wall["distances_m"], wall[side]):
-            x, y, yaw = place_pose(half, side, distance)
-            sim.set_position(Position(x, y, 0.0), Orientation(yaw=yaw))
+            place(side, distance)
             np.testing.assert_allclose(sim.read_irs(), expected, rtol=1e-4, err_msg=f"{side} {distance} m")
 
 
@@ -175,19 +172,11 @@ def test_calibrated_on_a_distorted_robot_an_exported_policy_sees_and_does_what_i
     """The procedure end to end on exported bundles and a hardware-like robot (per-sensor gains 0.3..3 and
     offsets 0..50 over the simulator's readings, 1 % noise while recording): record at the manifest's
     placements, fit, and run with the calibration file."""
-    from robobo_lab.robobo import Orientation, Position
-    from test_policy_runner import GAIN, OFFSET, Distorted, empty_arena, place_pose
+    from test_policy_runner import GAIN, OFFSET, Distorted, wall_robot
 
     bundle = bundles["collect__observation__s0"]
     runner, calibrate_robobo = load_runner(bundle), load_module(bundle, "calibrate_robobo")
-    task, half = empty_arena(tmp_path)
-    sim = robobo_lab.SimulationRobobo(task=task, seed=0)
-    sim.play_simulation()
-
-    def place(side, distance):
-        x, y, yaw = place_pose(half, side, distance)
-        sim.set_position(Position(x, y, 0.0), Orientation(yaw=yaw))
-
+    sim, place, _ = wall_robot(tmp_path)
     recording = Distorted(sim, GAIN, OFFSET, None, 0.0, 0.01, seed=7)
     fitted = calibrate_robobo.calibrate_ir(recording, runner.Policy.load(str(bundle)), place, samples=5)
     np.testing.assert_allclose(fitted.gain, GAIN, rtol=0.01)

@@ -619,6 +619,23 @@ def place_pose(half_arena, side, distance):
     return half_arena - distance - BODY_BACK, 0.0, math.pi
 
 
+def wall_robot(tmp_path):
+    """A running SimulationRobobo in the empty arena and ``place(side, distance)``, which puts it at one of
+    the wall placements (``place_pose``)."""
+    robobo_lab = pytest.importorskip("robobo_lab")
+    from robobo_lab.robobo import Orientation, Position
+
+    task, half = empty_arena(tmp_path)
+    sim = robobo_lab.SimulationRobobo(task=task, seed=0)
+    sim.play_simulation()
+
+    def place(side, distance):
+        x, y, yaw = place_pose(half, side, distance)
+        sim.set_position(Position(x, y, 0.0), Orientation(yaw=yaw))
+
+    return sim, place, task
+
+
 class Distorted:
     """A hardware-like robot around a simulated one, with only IRobobo's methods: each IR reading
     ``(gain * sim + offset) * (1 + noise)``, sensor ``dead`` (unless None) reading a constant, the camera and wheels as they are."""
@@ -652,13 +669,7 @@ def test_calibration_end_to_end_on_the_simulator(tmp_path):
     robobo_lab = pytest.importorskip("robobo_lab")
     from robobo_lab.robobo import Orientation, Position
 
-    task, half = empty_arena(tmp_path)
-    sim = robobo_lab.SimulationRobobo(task=task, seed=0)
-    sim.play_simulation()
-
-    def place(side, distance):
-        x, y, yaw = place_pose(half, side, distance)
-        sim.set_position(Position(x, y, 0.0), Orientation(yaw=yaw))
+    sim, place, task = wall_robot(tmp_path)
 
     # The wall tables and nothing_near as the exporter computes them, from the undistorted simulator.
     sim.set_position(Position(0.0, 0.0, 0.0), Orientation(yaw=0.3))
