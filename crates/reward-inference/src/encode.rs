@@ -8,6 +8,8 @@
 //! - `x(v, q)`: the machine is in q after the prefix v; exactly one q per v, and `x(root, 0)`;
 //! - with symmetry breaking, `y(v, q)`: some inner node up to v (breadth first) is in q.
 //!
+//! With [`crate::InferenceOptions::stay_on_empty`], `d(p, {}, p)` for every p.
+//!
 //! Clauses, for each edge v -s/w-> c: `x(v, p) -> o(p, s, w)`, and when c is an inner node,
 //! `x(v, p) & d(p, s, q) -> x(c, q)`. Symmetry breaking numbers the states in the order in which the
 //! tree, read breadth first, first visits them: node number i can only be in a state q <= i, and
@@ -117,6 +119,7 @@ pub(crate) fn solve(
     sample: &Sample,
     n: usize,
     symmetry_breaking: bool,
+    stays: Option<usize>,
     apart: &[usize],
     deadline: Option<Instant>,
     conflicts_left: Option<u64>,
@@ -142,6 +145,17 @@ pub(crate) fn solve(
         let row = &d[ps * n..(ps + 1) * n];
         clause(&mut solver, &mut clauses, &mut buffer, row);
         at_most_one(&mut solver, &mut clauses, &mut buffer, row);
+    }
+    // The label set that never changes state: d(p, s, p).
+    if let Some(s) = stays {
+        for p in 0..n {
+            clause(
+                &mut solver,
+                &mut clauses,
+                &mut buffer,
+                &[d[(p * sets + s) * n + p]],
+            );
+        }
     }
     // o(p, s, w) at (p * sets + s) * outs + w, at most one w.
     let o: Vec<Lit> = (0..n * sets * outs).map(|_| new_lit(&mut solver)).collect();

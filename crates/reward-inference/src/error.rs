@@ -133,6 +133,12 @@ pub enum Error {
         /// Why not.
         reason: String,
     },
+    /// A machine given to [`crate::first_difference`] does not bind to the labels.
+    #[error(transparent)]
+    Machine(#[from] reward_fsm::Error),
+    /// A machine given to [`crate::first_difference`] refused a step.
+    #[error(transparent)]
+    MachineStep(#[from] reward_fsm::StepError),
     /// The machine text built from the solution did not load, or does not reproduce an episode. Never
     /// expected: it means a bug in this crate.
     #[error("internal error (a bug in reward-inference): {message}")]

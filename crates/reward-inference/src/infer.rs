@@ -120,7 +120,19 @@ pub fn infer<S: AsRef<str>>(
         let left = options
             .conflict_limit
             .map(|limit| limit.saturating_sub(conflicts));
-        let (solved, attempt) = encode::solve(&sample, n, options.symmetry_breaking, &apart, deadline, left);
+        let stays = options
+            .stay_on_empty
+            .then(|| sample.label_sets.iter().position(|&m| m == 0))
+            .flatten();
+        let (solved, attempt) = encode::solve(
+            &sample,
+            n,
+            options.symmetry_breaking,
+            stays,
+            &apart,
+            deadline,
+            left,
+        );
         conflicts += attempt.conflicts;
         attempts.push(attempt);
         match solved {

@@ -18,6 +18,12 @@
 //! - **Output**: [`Inferred`]: a [`reward_fsm::Machine`] to bind and step, its RON
 //!   ([`Inferred::to_ron`]) and, where the format can say it, the reference's text format of reward
 //!   machines ([`Inferred::to_reference_text`]), for `.ron` and `.txt` files.
+//! - **Comparison**: [`first_difference`] searches the product of two machines, from their initial
+//!   phases ([`first_difference_from`]: from any two) over a set of label sets ([`every_label_set`]),
+//!   for a shortest sequence on which they pay differently or end differently: `None` means they are
+//!   the same reward function there.
+//! - **Synthetic data**: [`synthetic`] draws machines with known minimal sizes and their episodes, for
+//!   tests and for `robobo-lab bench inference`.
 //! - **Errors**: one [`Error`] type: episodes that contradict each other (named by both indices and
 //!   the step), a label not in the list, an empty input, a state bound or a time or conflict limit
 //!   reached (with the largest size tried).
@@ -44,7 +50,7 @@
 //! of thousands of steps and up to about 16 states; tasks with sparse rewards (only the goal pays) need
 //! long suffixes to tell states apart and are much harder: a 6-state sequence task takes seconds to
 //! tens of seconds. [`InferenceOptions::time_limit`] and [`InferenceOptions::conflict_limit`] bound the
-//! search; the crate's `timings` example measures it.
+//! search; `robobo-lab bench inference` measures it (docs/benchmarks.md).
 //!
 //! # Example: "a, then b, pays 1"
 //!
@@ -100,14 +106,17 @@
 mod clique;
 mod encode;
 mod episode;
+mod equivalence;
 mod error;
 mod infer;
 mod machine;
 mod options;
 mod sample;
+pub mod synthetic;
 
 pub use encode::Attempt;
 pub use episode::{Episode, Step};
+pub use equivalence::{Difference, Output, every_label_set, first_difference, first_difference_from};
 pub use error::Error;
 pub use infer::{Inferred, infer};
 pub use options::InferenceOptions;

@@ -25,8 +25,15 @@ pub struct InferenceOptions {
     /// Breaks the symmetry between state numberings: states are numbered in the order in which the
     /// episodes' prefix tree, read breadth first, first visits them, so each machine has one encoding.
     /// It never changes the size found; on sparse-reward tasks it makes the search several times
-    /// faster (the `timings` example, `plain`). Default true.
+    /// faster. Default true.
     pub symmetry_breaking: bool,
+    /// Restricts the search to machines that stay in their state on the empty label set (no label
+    /// holds): "nothing happened" changes nothing, though its reward and whether it ends the episode
+    /// may still depend on the state. The JIRP literature assumes it for tasks such as the office
+    /// world, where most steps carry no label and a minimal machine otherwise may count them (a
+    /// parity of empty steps explains sparse rewards as well as the task does). The size found is
+    /// then the fewest states of such a machine. Default false.
+    pub stay_on_empty: bool,
 }
 
 impl Default for InferenceOptions {
@@ -37,6 +44,7 @@ impl Default for InferenceOptions {
             time_limit: None,
             conflict_limit: None,
             symmetry_breaking: true,
+            stay_on_empty: false,
         }
     }
 }

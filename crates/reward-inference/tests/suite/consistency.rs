@@ -2,7 +2,7 @@
 //! reward and termination of every training episode (and so does its reference-format text).
 
 use reward_fsm::{ImportOptions, Machine};
-use reward_inference::{Episode, InferenceOptions, Step, infer};
+use reward_inference::{Episode, Error, InferenceOptions, Step, infer};
 
 use crate::common::{Entry, Mealy, Rng, recorded, trace};
 
@@ -192,4 +192,32 @@ fn rewards_within_the_tolerance_are_one_symbol_and_paid_as_the_smallest() {
             ..
         })
     ));
+}
+
+#[test]
+fn staying_on_the_empty_label_set_rules_out_counting_empty_steps() {
+    // The second of two steps without a label pays 1 and ends the episode: only a machine that
+    // counts empty steps explains it.
+    let counting = vec![Episode::new(vec![
+        Step::new(&[], 0.0),
+        Step::terminating(&[], 1.0),
+    ])];
+    let free = infer(&counting, &["a"], &InferenceOptions::default()).unwrap();
+    assert_eq!(free.states(), 2);
+    let staying = InferenceOptions {
+        stay_on_empty: true,
+        max_states: 4,
+        ..InferenceOptions::default()
+    };
+    assert!(matches!(
+        infer(&counting, &["a"], &staying),
+        Err(Error::StateBound { max_states: 4 })
+    ));
+    // A sequence task stays on the empty set: the restriction finds it, as small, and consistent.
+    let mut rng = Rng(12);
+    let task = Mealy::task(&mut rng, 4, 4);
+    let episodes = task.walks(&mut rng, 400, 40);
+    let inferred = infer(&episodes, &task.labels, &staying).unwrap();
+    assert_eq!(inferred.states(), task.minimal_states());
+    assert_explains(inferred.machine(), &task.labels, &episodes, "stay on empty");
 }
