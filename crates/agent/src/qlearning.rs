@@ -182,6 +182,32 @@ impl QLearner {
             .flatten()
     }
 
+    /// Sets `Q(state, action)`, e.g. to carry values over from another learner whose states correspond.
+    ///
+    /// # Errors
+    /// [`TabularErrorKind::StateOutOfRange`] or [`TabularErrorKind::Shape`] outside the table,
+    /// [`TabularErrorKind::InvalidSetting`] for a value that is not finite.
+    pub fn set_q(&mut self, state: usize, action: usize, value: f64) -> Result<(), TabularError> {
+        self.check_state(state)?;
+        if action >= self.num_actions {
+            return Err(TabularErrorKind::Shape {
+                what: "action",
+                expected: self.num_actions,
+                found: action,
+            }
+            .into());
+        }
+        if !value.is_finite() {
+            return Err(TabularErrorKind::InvalidSetting {
+                name: "Q-value (finite)",
+                value,
+            }
+            .into());
+        }
+        self.q[state * self.num_actions + action] = value;
+        Ok(())
+    }
+
     fn check_state(&self, state: usize) -> Result<(), TabularError> {
         if state < self.num_states {
             Ok(())
@@ -643,6 +669,17 @@ mod tests {
         for (got, want) in [(q[3], 1.0), (q[1], 0.9), (q[0], 0.81), (q[2], 0.9)] {
             assert!((got - want).abs() < 0.02, "{q:?}");
         }
+    }
+
+    #[test]
+    fn set_q_writes_one_entry_and_refuses_what_is_outside() {
+        let mut learner = QLearner::new(3, 2, config(), 0).unwrap();
+        learner.set_q(2, 1, -4.5).unwrap();
+        assert_eq!(learner.q(2, 1), Some(-4.5));
+        assert_eq!(learner.q(2, 0), Some(config().q_init));
+        assert!(learner.set_q(3, 0, 1.0).is_err());
+        assert!(learner.set_q(0, 2, 1.0).is_err());
+        assert!(learner.set_q(0, 0, f64::NAN).is_err());
     }
 
     #[test]
