@@ -49,6 +49,10 @@ pub enum ReproStudy {
     /// automatic shaping, with counterfactual experience (CRM) and both, on task t3 and on four tasks,
     /// 60 seeds; curves normalised by the optimal policy's, beside the published ones, into `--out`.
     RewardMachines(robobo_repro::reward_machines::RewardMachinesArgs),
+    /// JIRP on the office world: the reward machine inferred from counterexample episodes while the
+    /// policy learns on it (CRM), against CRM on the true machine and Q-learning without a machine;
+    /// episodes to the optimal policy, whether the learned machine is the true one, curves, into `--out`.
+    Jirp(robobo_repro::jirp::JirpArgs),
     /// Robustness in the pseudo-reality protocol: the `robustness/nominal` and `robustness/randomized`
     /// grids (deployable policies, without and with domain randomization) trained or resumed into `--out`,
     /// then every policy evaluated on robots perturbed one way at a time (IR gain, noise, a dead sensor,
@@ -61,6 +65,7 @@ pub fn run_cli(args: &ReproArgs, code: &CodeVersion) -> Result<(), ReproError> {
     match &args.study {
         ReproStudy::Seed001(a) => robobo_repro::seed001::run_cli(a, code)?,
         ReproStudy::RewardMachines(a) => robobo_repro::reward_machines::run_cli(a)?,
+        ReproStudy::Jirp(a) => robobo_repro::jirp::run_cli(a)?,
         ReproStudy::Robustness(a) => robobo_repro::robustness::run_cli(a, code)?,
         ReproStudy::Seed002(a) => {
             for path in robobo_repro::seed002::run_cli(a)? {

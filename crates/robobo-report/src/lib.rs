@@ -69,7 +69,7 @@ pub use self::csv_table::csv_bytes;
 pub use self::error::{ReportError, ReportErrorKind};
 pub use self::font::FAMILY as FONT_FAMILY;
 pub use self::html::{gif_path, write_html};
-pub use self::plot::{Area as PlotArea, draw_legend, render_png};
+pub use self::plot::{Area as PlotArea, DrawResult, draw_legend, render_png};
 pub use self::plot::{
     BAND_DESCRIPTION, LearningCurvePlots, OVERVIEW_TITLE_HEIGHT, PROFILE_DESCRIPTION, PlotOptions,
     plot_learning_curves,

@@ -34,6 +34,9 @@ pub enum ReproError {
         /// What the operating system said.
         cause: std::io::Error,
     },
+    /// Inferring a reward machine, or comparing two.
+    #[error("reward-machine inference: {0}")]
+    Inference(#[from] reward_inference::Error),
     /// Invalid options.
     #[error("{0}")]
     Options(String),

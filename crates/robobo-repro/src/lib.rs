@@ -3,7 +3,8 @@
 //! statistics and plots), `repro seed001` ([`seed001`]: grid presets through the grid's runner, then its
 //! own report step), `repro seed002` ([`seed002`]: tables from finished grids) and `repro
 //! reward-machines` ([`reward_machines`]: the reference implementation of reward machines' office world,
-//! [`office`], with agent's tabular Q-learner and counterfactual experience).
+//! [`office`], with agent's tabular Q-learner and counterfactual experience) and `repro jirp` ([`jirp`]:
+//! the office world's machine learned together with the policy from counterexamples).
 
 //!
 //! The command line runs them (`robobo-lab repro ...`); each study's options struct derives
@@ -31,6 +32,7 @@
 pub mod complexity;
 mod error;
 mod grasp_mdp;
+pub mod jirp;
 pub mod office;
 pub mod reward_machines;
 pub mod robustness;

@@ -157,7 +157,12 @@ pub fn office_machine(name: &str, shaping: Option<f64>) -> Result<Machine, Repro
 /// episode takes the next machine in turn (the reference's `RewardMachineEnv.reset`); the reward is the
 /// machine's (shaped when the machine has automatic shaping). With counterfactuals on, every step also
 /// evaluates the step from every phase of every machine ([`CounterfactualMdp`]).
-#[derive(Debug)]
+///
+/// With a hidden machine ([`OfficeTask::with_hidden`]) the environment's own rewards and ends come from
+/// it rather than from the agent's machines (the agent's machine is then a hypothesis, as in JIRP): each
+/// episode's labels, hidden rewards and ends are recorded ([`OfficeTask::trace`]) and checked against
+/// what the agent's machine said ([`OfficeTask::explained`]).
+#[derive(Debug, Clone)]
 pub struct OfficeTask {
     machines: Vec<BoundMachine>,
     offsets: Vec<usize>,
@@ -169,6 +174,28 @@ pub struct OfficeTask {
     buffers: Vec<Vec<Counterfactual>>,
     experiences: Vec<Experience>,
     unshaped_return: f64,
+    hidden: Option<Hidden>,
+}
+
+/// The environment's own machine behind an [`OfficeTask`] whose agent learns on another.
+#[derive(Debug, Clone)]
+struct Hidden {
+    machine: BoundMachine,
+    /// Whether the agent is paid (and its episodes ended) by the hidden machine; else by its own.
+    pays_agent: bool,
+    trace: Vec<TraceStep>,
+    explained: bool,
+}
+
+/// One step of an [`OfficeTask`] episode as the hidden machine saw it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceStep {
+    /// The proposition of the cell the step ended in, if any.
+    pub label: Option<char>,
+    /// The hidden machine's reward.
+    pub reward: f64,
+    /// Whether the hidden machine ended the episode.
+    pub terminated: bool,
 }
 
 impl OfficeTask {
@@ -203,7 +230,43 @@ impl OfficeTask {
             buffers,
             experiences: Vec::with_capacity(num_phases),
             unshaped_return: 0.0,
+            hidden: None,
         })
+    }
+
+    /// The same task with the environment's rewards and ends coming from `hidden` (unshaped). With
+    /// `pays_agent` the agent is paid by it too and the agent's machines only give the state's phase
+    /// (Q-learning that ignores the machine's reward: with a one-phase machine, learning without a
+    /// machine); without, the agent is paid by its own machine and an episode ends when either machine
+    /// ends it.
+    ///
+    /// # Errors
+    /// [`ReproError::Options`] for `pays_agent` on a task with counterfactuals (those are paid by the
+    /// agent's machines); a machine that does not bind to [`PROPOSITIONS`].
+    pub fn with_hidden(mut self, hidden: &Machine, pays_agent: bool) -> Result<OfficeTask, ReproError> {
+        if pays_agent && self.counterfactual {
+            return Err(ReproError::Options(
+                "an office task paid by its hidden machine cannot learn from counterfactuals".into(),
+            ));
+        }
+        self.hidden = Some(Hidden {
+            machine: hidden.bind(&PROPOSITIONS, 0.9)?,
+            pays_agent,
+            trace: Vec::with_capacity(1024),
+            explained: true,
+        });
+        Ok(self)
+    }
+
+    /// The current episode's steps as the hidden machine saw them (empty without one).
+    pub fn trace(&self) -> &[TraceStep] {
+        self.hidden.as_ref().map_or(&[], |h| &h.trace)
+    }
+
+    /// Whether the agent's machine paid every step of the current episode as the hidden machine did
+    /// (within 1e-9) and ended it where the hidden one did (true without a hidden machine).
+    pub fn explained(&self) -> bool {
+        self.hidden.as_ref().is_none_or(|h| h.explained)
     }
 
     /// The phases of all machines together.
@@ -246,6 +309,11 @@ impl FiniteMdp for OfficeTask {
         for machine in &mut self.machines {
             machine.reset();
         }
+        if let Some(hidden) = &mut self.hidden {
+            hidden.machine.reset();
+            hidden.trace.clear();
+            hidden.explained = true;
+        }
         let phase = self.machines[self.active].phase();
         Ok(self.state(self.cell, self.active, phase))
     }
@@ -270,9 +338,29 @@ impl FiniteMdp for OfficeTask {
             }
         }
         let outcome = self.machines[self.active].step(&signals)?;
-        let (reward, shaping, next_phase) = (outcome.reward, outcome.shaping, outcome.next_phase);
-        let done = outcome.termination.is_some();
-        self.unshaped_return += reward - shaping;
+        let (mut reward, shaping, next_phase) = (outcome.reward, outcome.shaping, outcome.next_phase);
+        let mut done = outcome.termination.is_some();
+        match &mut self.hidden {
+            None => self.unshaped_return += reward - shaping,
+            Some(hidden) => {
+                let truth = hidden.machine.step(&signals)?;
+                let (true_reward, ended) = (truth.reward, truth.termination.is_some());
+                let same = (true_reward - reward).abs() <= 1e-9 * 1f64.max(true_reward.abs());
+                hidden.explained &= same && ended == done;
+                hidden.trace.push(TraceStep {
+                    label: OfficeWorld::label(self.cell),
+                    reward: true_reward,
+                    terminated: ended,
+                });
+                self.unshaped_return += true_reward;
+                if hidden.pays_agent {
+                    reward = true_reward;
+                    done = ended;
+                } else {
+                    done |= ended;
+                }
+            }
+        }
         Ok(MdpStep {
             state: self.state(self.cell, self.active, next_phase),
             reward,

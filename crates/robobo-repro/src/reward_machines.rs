@@ -630,7 +630,7 @@ fn markdown(comparisons: &[Comparison], optimal: &[OptimalRow], args: &RewardMac
     md
 }
 
-const COLOURS: [RGBColor; 4] = [
+pub(crate) const COLOURS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -670,22 +670,7 @@ fn plot_curves(path: &Path, comparisons: &[Comparison]) -> Result<(), ReproError
                 .draw()?;
             for (i, c) in comparisons.iter().filter(|c| c.setting == setting).enumerate() {
                 let colour = COLOURS[i % COLOURS.len()];
-                let band: Vec<(f64, f64)> = c
-                    .ours
-                    .iter()
-                    .map(|p| (p.thousands, p.p[2]))
-                    .chain(c.ours.iter().rev().map(|p| (p.thousands, p.p[0])))
-                    .collect();
-                chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15).filled())))?;
-                chart
-                    .draw_series(LineSeries::new(
-                        c.ours.iter().map(|p| (p.thousands, p.p[1])),
-                        colour.stroke_width(2),
-                    ))?
-                    .label(format!("{} (ours)", c.method.name()))
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(2))
-                    });
+                draw_median_band(&mut chart, &c.ours, colour, format!("{} (ours)", c.method.name()))?;
                 chart
                     .draw_series(DashedLineSeries::new(
                         c.published.iter().map(|p| (p.thousands, p.p[1])),
@@ -713,6 +698,36 @@ fn plot_curves(path: &Path, comparisons: &[Comparison]) -> Result<(), ReproError
         }
         Ok(())
     })?)
+}
+
+/// The chart of a curve of [`CurvePoint`]s: thousands of steps by normalised reward per step.
+pub(crate) type CurveChart<'a> = ChartContext<
+    'a,
+    BitMapBackend<'a>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws a curve's median (solid, labelled) over its 25-75 band.
+pub(crate) fn draw_median_band(
+    chart: &mut CurveChart<'_>,
+    curve: &[CurvePoint],
+    colour: RGBColor,
+    label: String,
+) -> robobo_report::DrawResult {
+    let band: Vec<(f64, f64)> = curve
+        .iter()
+        .map(|p| (p.thousands, p.p[2]))
+        .chain(curve.iter().rev().map(|p| (p.thousands, p.p[0])))
+        .collect();
+    chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15).filled())))?;
+    chart
+        .draw_series(LineSeries::new(
+            curve.iter().map(|p| (p.thousands, p.p[1])),
+            colour.stroke_width(2),
+        ))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(2)));
+    Ok(())
 }
 
 /// `robobo-lab repro reward-machines`: runs the study, prints the speed figures and the files.
