@@ -295,6 +295,9 @@ enum BenchTarget {
     Agent,
     /// A real training run's steps per second beside the sum of its parts measured alone.
     Train,
+    /// Inferring a minimal reward machine: time against episodes, states and labels, and the largest
+    /// sparse task solved within a minute.
+    Inference,
 }
 
 fn main() -> ExitCode {
@@ -385,6 +388,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 BenchTarget::Sim => robobo_bench::sim::run(runs)?,
                 BenchTarget::Agent => robobo_bench::agent::run(runs)?,
                 BenchTarget::Train => robobo_bench::train::run(runs, Path::new("scenarios"))?,
+                BenchTarget::Inference => robobo_bench::inference::run(runs)?,
             };
             for figure in figures {
                 println!("{figure}");

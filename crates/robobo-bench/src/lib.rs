@@ -1,8 +1,9 @@
-//! robobo-lab's speed figures, behind `robobo-lab bench fsm|sim|agent|train`: one line per figure,
+//! robobo-lab's speed figures, behind `robobo-lab bench fsm|sim|agent|train|inference`: one line per figure,
 //! `name value unit` ([`Figure`]), each a median of several runs, and each speed beside a baseline
 //! measured in the same run (the bare rapier step, the straightforward candle loop, a random policy).
 //!
 //! - [`fsm::run`]: the reward machine's step, counterfactual evaluation and import;
+//! - [`inference::run`]: inferring a minimal reward machine against episodes, states and labels;
 //! - [`sim::run`]: the simulator's step and its parts (physics, IR, camera);
 //! - [`agent::run`]: the DQN's update and action against candle's tensor API, and the FMA ceiling;
 //! - [`train::run`]: the quick preset's collect cell trained through the runner's own setup, beside each
@@ -27,6 +28,7 @@ use std::time::Instant;
 
 pub mod agent;
 pub mod fsm;
+pub mod inference;
 pub mod sim;
 pub mod train;
 
