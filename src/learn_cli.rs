@@ -47,6 +47,10 @@ pub struct LearnMachineArgs {
     #[arg(long, value_name = "X", default_value_t = InferenceOptions::default().reward_tolerance,
           value_parser = parse_tolerance)]
     pub tolerance: f64,
+    /// Only machines that stay in their state on a row where no label holds ("nothing happened changes
+    /// nothing"); the fewest states of such a machine.
+    #[arg(long)]
+    pub stay_on_empty: bool,
 }
 
 /// A `--time-limit`: seconds, finite and not negative.
@@ -258,6 +262,7 @@ pub fn learn(args: &LearnMachineArgs) -> anyhow::Result<Learned> {
         max_states: args.max_states,
         reward_tolerance: args.tolerance,
         time_limit: args.time_limit,
+        stay_on_empty: args.stay_on_empty,
         ..InferenceOptions::default()
     };
     let start = Instant::now();
