@@ -133,6 +133,42 @@ pub enum Error {
         /// Why not.
         reason: String,
     },
+    /// A label's definition over an environment's signals ([`crate::Grounding::new`]) is unusable.
+    #[error("label \"{label}\" defined as \"{expr}\": {message}")]
+    LabelDefinition {
+        /// The label.
+        label: String,
+        /// Its expression.
+        expr: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A signal of a [`crate::Grounding`] is declared twice, has an invalid name, or is missing from
+    /// the environment a labeller is made for.
+    #[error("signal \"{signal}\": {message}")]
+    SignalDeclaration {
+        /// The signal.
+        signal: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A label of the machine has no definition in the grounding it is written over.
+    #[error(
+        "label \"{label}\" has no definition over the environment's signals (defined: {})",
+        quoted(defined)
+    )]
+    UndefinedLabel {
+        /// The label.
+        label: String,
+        /// The labels the grounding defines.
+        defined: Vec<String>,
+    },
+    /// A step could not be labelled (a signal that is not finite, too few values).
+    #[error("labelling a step: {message}")]
+    Labelling {
+        /// reward-fsm's message.
+        message: String,
+    },
     /// The machine text built from the solution did not load, or does not reproduce an episode. Never
     /// expected: it means a bug in this crate.
     #[error("internal error (a bug in reward-inference): {message}")]

@@ -66,6 +66,11 @@ impl Inferred {
     pub fn to_reference_text(&self) -> Result<String, Error> {
         self.table.to_reference_text()
     }
+
+    /// The solved table, for the writers of other modules.
+    pub(crate) fn table(&self) -> &Table {
+        &self.table
+    }
 }
 
 /// Infers a machine with the fewest states that explains the episodes.

@@ -201,6 +201,18 @@ impl Groups {
     }
 }
 
+/// How [`Table::to_ron_with`] writes the machine.
+pub(crate) struct RonSpec<'a> {
+    /// The machine's `name`.
+    pub name: &'a str,
+    /// Comment lines (each ending in a newline) written before `Machine(`.
+    pub header: &'a str,
+    /// What each label is written as in the expressions, in the order of [`Table::labels`].
+    pub literals: &'a [String],
+    /// The text between the braces of `signals: { ... }`.
+    pub signals: &'a str,
+}
+
 impl Table {
     pub fn states(&self) -> usize {
         self.actions.len()
@@ -254,8 +266,21 @@ impl Table {
     /// reward gets `_2`), and a `Terminated` terminal `u<p>_to_u<n>` per ending (n the number of states,
     /// as in the reference text).
     pub fn to_ron(&self) -> String {
+        let signals: Vec<String> = self.labels.iter().map(|l| format!("\"{l}\": Bool")).collect();
+        self.to_ron_with(&RonSpec {
+            name: "inferred",
+            header: "",
+            literals: &self.labels,
+            signals: &signals.join(", "),
+        })
+    }
+
+    /// [`Table::to_ron`] with each label written as `spec.literals[i]` in the expressions, the signals
+    /// declared as `spec.signals`, the machine named `spec.name` and `spec.header`'s comment lines
+    /// after the usual ones.
+    pub fn to_ron_with(&self, spec: &RonSpec<'_>) -> String {
         let n = self.states();
-        let labels = &self.labels;
+        let labels = spec.literals;
         let width = labels.len();
         let mut out = String::new();
         out.push_str("// A minimal reward machine inferred from labelled episodes (reward-inference).\n");
@@ -263,9 +288,9 @@ impl Table {
             "// A label set the episodes never read in a phase stays there and pays the reward of the\n",
         );
         out.push_str("// phase's other self-loops when they all pay the same, else 0.\n");
-        out.push_str("Machine(\n    name: \"inferred\",\n    signals: {");
-        let signals: Vec<String> = labels.iter().map(|l| format!("\"{l}\": Bool")).collect();
-        out.push_str(&signals.join(", "));
+        out.push_str(spec.header);
+        let _ = write!(out, "Machine(\n    name: \"{}\",\n    signals: {{", spec.name);
+        out.push_str(spec.signals);
         out.push_str("},\n    initial: \"u0\",\n    phases: [\n");
         let mut terminals = Vec::new();
         for p in 0..n {

@@ -55,7 +55,7 @@ pub(crate) struct Sample {
 }
 
 /// Whether `name` can be a signal of a reward-fsm machine.
-fn is_signal_name(name: &str) -> bool {
+pub(crate) fn is_signal_name(name: &str) -> bool {
     let mut chars = name.chars();
     let identifier = matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');

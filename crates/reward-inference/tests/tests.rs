@@ -8,6 +8,8 @@ mod consistency;
 mod errors;
 #[path = "suite/formats.rs"]
 mod formats;
+#[path = "suite/grounding.rs"]
+mod grounding;
 #[path = "suite/minimality.rs"]
 mod minimality;
 #[path = "suite/recovery.rs"]
