@@ -54,6 +54,11 @@ pub enum ReproStudy {
     /// then every policy evaluated on robots perturbed one way at a time (IR gain, noise, a dead sensor,
     /// unequal motors, latency, another IR model); tables, plot and page into `--out`.
     Robustness(robobo_repro::robustness::RobustnessArgs),
+    /// Push home's reward machine learned from episodes labelled by RF3's guards (centred, held, goal
+    /// seen, delivered) and paid by a sparse milestone teacher: the episodes, the inferred machine and
+    /// its states against RF3's phases, then DQNs trained with it against RF3 (both with the phase
+    /// observed), compared by Welch's t and the F test at 99%, into `--out`.
+    LearnedPushHome(robobo_repro::learned_push_home::LearnedPushHomeArgs),
 }
 
 /// Runs the study `args` names, recording `code` as the code that ran it, and prints where its files are.
@@ -62,6 +67,7 @@ pub fn run_cli(args: &ReproArgs, code: &CodeVersion) -> Result<(), ReproError> {
         ReproStudy::Seed001(a) => robobo_repro::seed001::run_cli(a, code)?,
         ReproStudy::RewardMachines(a) => robobo_repro::reward_machines::run_cli(a)?,
         ReproStudy::Robustness(a) => robobo_repro::robustness::run_cli(a, code)?,
+        ReproStudy::LearnedPushHome(a) => robobo_repro::learned_push_home::run_cli(a, code)?,
         ReproStudy::Seed002(a) => {
             for path in robobo_repro::seed002::run_cli(a)? {
                 println!("wrote {}", path.display());

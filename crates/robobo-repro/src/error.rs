@@ -43,6 +43,15 @@ pub enum ReproError {
     /// A study run through the grid's runner (seed 001).
     #[error(transparent)]
     Runner(#[from] robobo_runner::Error),
+    /// Inferring a reward machine, or grounding its labels.
+    #[error("reward inference: {0}")]
+    Inference(#[from] reward_inference::Error),
+    /// Playing an episode.
+    #[error("agent: {0}")]
+    Agent(#[from] agent::Error),
+    /// Composing a task with a machine.
+    #[error(transparent)]
+    Compose(#[from] robobo_compose::Error),
 }
 
 /// Writes a Markdown table's header row and its separator: `columns` are separated by ` | `.

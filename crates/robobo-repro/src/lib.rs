@@ -1,7 +1,8 @@
 //! Reproductions of the source papers' studies, on top of the runner, one module each: `robobo-lab repro seed000`
 //! ([`seed000`]: the tabular study of competing rewards, with its grasp MDP, complexity measurement,
 //! statistics and plots), `repro seed001` ([`seed001`]: grid presets through the grid's runner, then its
-//! own report step), `repro seed002` ([`seed002`]: tables from finished grids) and `repro
+//! own report step), `repro seed002` ([`seed002`]: tables from finished grids), `repro learned-push-home`
+//! ([`learned_push_home`]: a machine inferred from milestone episodes against RF3) and `repro
 //! reward-machines` ([`reward_machines`]: the reference implementation of reward machines' office world,
 //! [`office`], with agent's tabular Q-learner and counterfactual experience).
 
@@ -31,6 +32,7 @@
 pub mod complexity;
 mod error;
 mod grasp_mdp;
+pub mod learned_push_home;
 pub mod office;
 pub mod reward_machines;
 pub mod robustness;
