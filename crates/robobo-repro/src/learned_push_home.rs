@@ -92,7 +92,8 @@ pub const LEARNED_FILE: &str = "learned_push_home.ron";
 pub const EPSILONS: [f64; 3] = [0.0, 0.1, 0.3];
 /// The seeds of the recorded episodes start here: apart from training (`episode_seed`), evaluation and
 /// probe seeds. A source policy of run seed s plays episode k at epsilon index i from
-/// `ROLLOUT_SEED_BASE + 1000 s + 100 i + k`; random episode k from `ROLLOUT_SEED_BASE + 500 + k`.
+/// `ROLLOUT_SEED_BASE + 1000 s + 100 i + k` (k below 100); random episode k from
+/// `ROLLOUT_SEED_BASE + 500 + k` (k below 500).
 pub const ROLLOUT_SEED_BASE: u64 = 3_000_000_000;
 /// The confidence of the tests.
 pub const CONFIDENCE: f64 = 0.99;
@@ -106,11 +107,11 @@ pub struct LearnedPushHomeArgs {
     /// Where the grids, machines, tasks and agents are (else the built-in ones).
     #[arg(long, default_value = "scenarios")]
     pub scenarios: PathBuf,
-    /// Recorded episodes per source policy and epsilon (at most 100).
-    #[arg(long, default_value_t = 10)]
+    /// Recorded episodes per source policy and epsilon (at most 100, which keeps the seeds apart).
+    #[arg(long, default_value_t = 100)]
     pub episodes_per_epsilon: u64,
     /// Recorded episodes of the uniformly random policy (at most 500).
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 500)]
     pub random_episodes: u64,
     /// The comparison's seeds per arm (default: the preset's, 20).
     #[arg(long)]
@@ -500,7 +501,6 @@ fn record_all(
         let mut random = UniformRandom::new(agent::Environment::num_actions(&env), seed);
         recordings.push(record(&mut env, seed, &mut random, "random".to_string(), 1.0)?);
     }
-    let _ = scenarios;
     Ok(recordings)
 }
 
