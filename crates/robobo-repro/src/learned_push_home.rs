@@ -33,7 +33,7 @@
 //! seeds 0-9.
 //!
 //! Everything is written into `--out` (default `runs/learned_push_home`): `learned_push_home.md` (the
-//! report), `episodes.csv`, `contingency.csv`, `finals.csv`, `tests.csv`, both machines, the two grids
+//! report), `episodes.csv`, `contingency.csv`, `finals.csv`, `tests.csv`, `finals.png`, both machines, the two grids
 //! (`sources/`, `compare/`, each with the runner's report and plots).
 
 use std::fmt::Write as _;
@@ -577,6 +577,7 @@ pub fn run_study(args: &LearnedPushHomeArgs, code: &CodeVersion) -> Result<Study
     )?;
     let learned_path = args.out.join(LEARNED_FILE);
     let mut files = Vec::new();
+    let mut plots = Vec::new();
     let mut write = |name: &str, bytes: &[u8]| -> Result<(), ReproError> {
         let path = args.out.join(name);
         write_atomic(&path, bytes)?;
@@ -627,6 +628,9 @@ pub fn run_study(args: &LearnedPushHomeArgs, code: &CodeVersion) -> Result<Study
         let comparison = compare(&outcome.results, &learned_label, &rf3_label)?;
         write("finals.csv", &csv(&final_rows(&comparison))?)?;
         write("tests.csv", &csv(&test_rows(&comparison))?)?;
+        let png = args.out.join("finals.png");
+        plot_finals(&png, &comparison)?;
+        plots.push(png);
         Some(comparison)
     };
     let mut study = Study {
@@ -642,8 +646,62 @@ pub fn run_study(args: &LearnedPushHomeArgs, code: &CodeVersion) -> Result<Study
         files: Vec::new(),
     };
     write("learned_push_home.md", markdown(&study).as_bytes())?;
+    files.extend(plots);
     study.files = files;
     Ok(study)
+}
+
+/// `finals.png`: every seed's final task metric per arm (points spread by seed), with the median as a
+/// bar.
+fn plot_finals(path: &Path, c: &Comparison) -> Result<(), ReproError> {
+    use plotters::prelude::*;
+    use robobo_report::{FONT_FAMILY, PlotArea, render_png};
+    let arms = [
+        (&c.learned, RGBColor(214, 96, 20)),
+        (&c.rf3, RGBColor(31, 119, 180)),
+    ];
+    let top = arms
+        .iter()
+        .flat_map(|(a, _)| a.finals.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(1.0f64, f64::max);
+    Ok(render_png(path, (640, 420), |root: &PlotArea<'_>| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("push home: final greedy {} per seed (bar: median)", c.metric),
+                (FONT_FAMILY, 18),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(-0.5f64..1.5f64, 0.0..top * 1.05)?;
+        chart
+            .configure_mesh()
+            .x_labels(2)
+            .x_label_formatter(&|x| match x.round() as i64 {
+                0 => c.learned.reward.clone(),
+                1 => c.rf3.reward.clone(),
+                _ => String::new(),
+            })
+            .y_desc(c.metric.as_str())
+            .label_style((FONT_FAMILY, 12))
+            .light_line_style(RGBColor(238, 238, 238))
+            .draw()?;
+        for (i, (arm, colour)) in arms.iter().enumerate() {
+            let n = arm.finals.len().max(1) as f64;
+            chart.draw_series(arm.finals.iter().enumerate().map(|(k, &v)| {
+                let x = i as f64 - 0.3 + 0.6 * (k as f64 + 0.5) / n;
+                Circle::new((x, v), 4, colour.filled())
+            }))?;
+            let m = arm.median();
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(i as f64 - 0.35, m), (i as f64 + 0.35, m)],
+                BLACK.stroke_width(2),
+            )))?;
+        }
+        Ok(())
+    })?)
 }
 
 fn csv<T: Serialize>(rows: &[T]) -> Result<Vec<u8>, ReproError> {
@@ -829,7 +887,8 @@ pub fn markdown(study: &Study) -> String {
     if let Some(cmp) = &study.comparison {
         let _ = writeln!(
             md,
-            "\nTraining (`compare/`): final greedy {} of every seed, both with the phase observed:\n",
+            "\nTraining (`compare/`): final greedy {} of every seed, both with the phase observed \
+             (`finals.png`; learning curves in `compare/plots/`):\n",
             cmp.metric
         );
         table_head(
