@@ -420,7 +420,7 @@ fn load_preset(
             .map_err(robobo_runner::Error::from)?,
     )?;
     if let Some(seeds) = seeds {
-        if seeds < 2 || seeds > robobo_runner::MAX_SEEDS {
+        if !(2..=robobo_runner::MAX_SEEDS).contains(&seeds) {
             return Err(bad(format!(
                 "--seeds must be in 2..={} (got {seeds})",
                 robobo_runner::MAX_SEEDS
@@ -429,7 +429,7 @@ fn load_preset(
         preset.file.seeds = seeds;
     }
     if let Some(episodes) = episodes {
-        if episodes == 0 || episodes > robobo_runner::MAX_EPISODES {
+        if !(1..=robobo_runner::MAX_EPISODES).contains(&episodes) {
             return Err(bad(format!(
                 "--episodes must be in 1..={} (got {episodes})",
                 robobo_runner::MAX_EPISODES
@@ -1017,7 +1017,7 @@ mod tests {
     fn the_teacher_pays_the_milestones_of_the_labels() {
         let s = scenarios();
         let teacher = load_machine(&s, TEACHER).unwrap();
-        let task = robobo_sim::Task::from_path(&s.resolve(Kind::Task, "push_home").unwrap()).unwrap();
+        let task = robobo_sim::Task::from_path(s.resolve(Kind::Task, "push_home").unwrap()).unwrap();
         let mut env = ShapedTask::new(&task, &teacher, 0.99, false).unwrap();
         // A policy that drives forward most of the time pushes the block now and then.
         let mut recordings = Vec::new();
