@@ -5,6 +5,7 @@ mod export;
 mod fuzz;
 mod grid;
 mod learn_machine;
+mod learned_push_home;
 mod located;
 mod merge;
 mod report;
