@@ -18,6 +18,9 @@
 //! - **Output**: [`Inferred`]: a [`reward_fsm::Machine`] to bind and step, its RON
 //!   ([`Inferred::to_ron`]) and, where the format can say it, the reference's text format of reward
 //!   machines ([`Inferred::to_reference_text`]), for `.ron` and `.txt` files.
+//! - **Grounding**: [`Grounding`] defines each label as a boolean expression over an environment's
+//!   signals; its [`Labeller`] labels recorded signal values, and [`Inferred::to_grounded_ron`] writes
+//!   the machine over those signals, to bind to the environment itself.
 //! - **Errors**: one [`Error`] type: episodes that contradict each other (named by both indices and
 //!   the step), a label not in the list, an empty input, a state bound or a time or conflict limit
 //!   reached (with the largest size tried).
