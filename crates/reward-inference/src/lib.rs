@@ -24,6 +24,9 @@
 //!   the same reward function there.
 //! - **Synthetic data**: [`synthetic`] draws machines with known minimal sizes and their episodes, for
 //!   tests and for `robobo-lab bench inference`.
+//! - **Grounding**: [`Grounding`] defines each label as a boolean expression over an environment's
+//!   signals; its [`Labeller`] labels recorded signal values, and [`Inferred::to_grounded_ron`] writes
+//!   the machine over those signals, to bind to the environment itself.
 //! - **Errors**: one [`Error`] type: episodes that contradict each other (named by both indices and
 //!   the step), a label not in the list, an empty input, a state bound or a time or conflict limit
 //!   reached (with the largest size tried).
@@ -108,6 +111,7 @@ mod encode;
 mod episode;
 mod equivalence;
 mod error;
+mod ground;
 mod infer;
 mod machine;
 mod options;
@@ -118,5 +122,6 @@ pub use encode::Attempt;
 pub use episode::{Episode, Step};
 pub use equivalence::{Difference, Output, every_label_set, first_difference, first_difference_from};
 pub use error::Error;
+pub use ground::{Grounding, Labeller};
 pub use infer::{Inferred, infer};
 pub use options::InferenceOptions;

@@ -63,8 +63,8 @@ pub struct JirpArgs {
     #[arg(long, default_value_t = 1)]
     pub infer_every: usize,
     /// Whether hypotheses stay in their state on a step without a label (the JIRP literature's
-    /// assumption; [`reward_inference::InferenceOptions::stay_on_empty`]). Without it the smallest
-    /// machine explaining the counterexamples often counts empty steps.
+    /// assumption; reward-inference's `stay_on_empty`). Without it the smallest machine explaining the
+    /// counterexamples often counts empty steps.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub stay_on_empty: bool,
     /// Whether a state of a new hypothesis that is the same reward function as a state of the old one
