@@ -503,7 +503,10 @@ pub fn run_study(args: &JirpArgs) -> Result<JirpReport, ReproError> {
         .build()
         .map_err(|e| ReproError::Options(format!("thread pool: {e}")))?;
     let runs: Vec<JirpRun> = pool.install(|| {
+        // One task per run: runs differ in length by 100x (JIRP's inferences), and rayon's default
+        // pieces would leave a thread idle beside a piece of slow ones.
         jobs.par_iter()
+            .with_max_len(1)
             .map(|&(l, s)| run_one(l, &truth, s, args, optimal.greedy_steps))
             .collect::<Result<_, _>>()
     })?;
