@@ -189,14 +189,7 @@ impl QLearner {
     /// [`TabularErrorKind::InvalidSetting`] for a value that is not finite.
     pub fn set_q(&mut self, state: usize, action: usize, value: f64) -> Result<(), TabularError> {
         self.check_state(state)?;
-        if action >= self.num_actions {
-            return Err(TabularErrorKind::Shape {
-                what: "action",
-                expected: self.num_actions,
-                found: action,
-            }
-            .into());
-        }
+        self.check_action(action)?;
         if !value.is_finite() {
             return Err(TabularErrorKind::InvalidSetting {
                 name: "Q-value (finite)",
@@ -215,6 +208,19 @@ impl QLearner {
             Err(TabularErrorKind::StateOutOfRange {
                 state,
                 num_states: self.num_states,
+            }
+            .into())
+        }
+    }
+
+    fn check_action(&self, action: usize) -> Result<(), TabularError> {
+        if action < self.num_actions {
+            Ok(())
+        } else {
+            Err(TabularErrorKind::Shape {
+                what: "action",
+                expected: self.num_actions,
+                found: action,
             }
             .into())
         }
@@ -252,14 +258,7 @@ impl QLearner {
     /// One Q-update for taking `action` in `experience.state`.
     pub fn update(&mut self, action: usize, experience: &Experience) -> Result<(), TabularError> {
         self.check_state(experience.state)?;
-        if action >= self.num_actions {
-            return Err(TabularErrorKind::Shape {
-                what: "action",
-                expected: self.num_actions,
-                found: action,
-            }
-            .into());
-        }
+        self.check_action(action)?;
         if !experience.reward.is_finite() {
             return Err(TabularErrorKind::NonFinite {
                 what: "reward",

@@ -37,9 +37,9 @@ use reward_inference::{Episode, InferenceOptions, Step};
 use serde::Serialize;
 
 use super::office::{self, OfficeTask, PROPOSITIONS};
-use super::reward_machines::{self, COLOURS, CurvePoint, GAMMA, draw_median_band};
+use super::reward_machines::{self, COLOURS, CurvePoint, GAMMA, curve_chart, draw_median_band};
 use crate::error::{ReproError, table_head};
-use robobo_report::{FONT_FAMILY as FAMILY, PlotArea, draw_legend, quantile_sorted, render_png};
+use robobo_report::{PlotArea, draw_legend, quantile_sorted, render_png};
 use robobo_runner::files::{csv_bytes, write_atomic};
 
 /// `robobo-lab repro jirp`.
@@ -728,24 +728,9 @@ fn plot_curves(path: &Path, summaries: &[Summary], task: &str) -> Result<(), Rep
             .flat_map(|s| &s.curve)
             .map(|p| p.thousands)
             .fold(1.0, f64::max);
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!("office, task {task}: JIRP against CRM on the true machine and plain Q-learning"),
-                (FAMILY, 22),
-            )
-            .margin(14)
-            .margin_right(24)
-            .x_label_area_size(50)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.0..x_max, 0.0..1.1)?;
-        chart
-            .configure_mesh()
-            .x_desc("training steps (thousands)")
-            .y_desc("normalised reward per step")
-            .axis_desc_style((FAMILY, 17))
-            .label_style((FAMILY, 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()?;
+        let caption =
+            format!("office, task {task}: JIRP against CRM on the true machine and plain Q-learning");
+        let mut chart = curve_chart(root, &caption, 22, x_max)?;
         for (i, s) in summaries.iter().enumerate() {
             draw_median_band(
                 &mut chart,

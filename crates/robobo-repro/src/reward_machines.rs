@@ -653,21 +653,7 @@ fn plot_curves(path: &Path, comparisons: &[Comparison]) -> Result<(), ReproError
                 .flat_map(|c| c.ours.iter().chain(&c.published))
                 .map(|p| p.thousands)
                 .fold(1.0, f64::max);
-            let mut chart = ChartBuilder::on(panel)
-                .caption(title, (FAMILY, 24))
-                .margin(14)
-                .margin_right(24)
-                .x_label_area_size(50)
-                .y_label_area_size(64)
-                .build_cartesian_2d(0.0..x_max, 0.0..1.1)?;
-            chart
-                .configure_mesh()
-                .x_desc("training steps (thousands)")
-                .y_desc("normalised reward per step")
-                .axis_desc_style((FAMILY, 17))
-                .label_style((FAMILY, 14))
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()?;
+            let mut chart = curve_chart(panel, title, 24, x_max)?;
             for (i, c) in comparisons.iter().filter(|c| c.setting == setting).enumerate() {
                 let colour = COLOURS[i % COLOURS.len()];
                 draw_median_band(&mut chart, &c.ours, colour, format!("{} (ours)", c.method.name()))?;
@@ -706,6 +692,31 @@ pub(crate) type CurveChart<'a> = ChartContext<
     BitMapBackend<'a>,
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
+
+/// The axes of normalised reward per step (0 to 1.1) against thousands of training steps, captioned.
+pub(crate) fn curve_chart<'a>(
+    area: &PlotArea<'a>,
+    caption: &str,
+    caption_size: u32,
+    x_max: f64,
+) -> Result<CurveChart<'a>, Box<dyn std::error::Error>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FAMILY, caption_size))
+        .margin(14)
+        .margin_right(24)
+        .x_label_area_size(50)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..x_max, 0.0..1.1)?;
+    chart
+        .configure_mesh()
+        .x_desc("training steps (thousands)")
+        .y_desc("normalised reward per step")
+        .axis_desc_style((FAMILY, 17))
+        .label_style((FAMILY, 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    Ok(chart)
+}
 
 /// Draws a curve's median (solid, labelled) over its 25-75 band.
 pub(crate) fn draw_median_band(
