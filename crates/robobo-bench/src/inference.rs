@@ -122,13 +122,21 @@ pub fn time_case(case: &Case, runs: usize, limit: Duration) -> Result<(f64, usiz
     Ok((seconds, states))
 }
 
+/// Whether `error` is inference's time limit running out.
+fn is_time_limit(error: &Error) -> bool {
+    matches!(error, Error::Inference(reward_inference::Error::TimeLimit { .. }))
+}
+
 /// The seed a case's episodes are drawn from.
 fn seed_of(case: &Case) -> u64 {
     1000 + case.states as u64 * 31 + case.labels as u64
 }
 
 fn inference_error(case: &Case) -> impl Fn(reward_inference::Error) -> Error + '_ {
-    move |e| Error::Invalid(format!("{}: {e}", case.name()))
+    move |e| match e {
+        reward_inference::Error::TimeLimit { .. } => Error::Inference(e),
+        e => Error::Invalid(format!("{}: {e}", case.name())),
+    }
 }
 
 /// The largest number of states of the sparse task (5 labels, 500 walks of up to 60 steps) whose
@@ -152,12 +160,24 @@ pub fn largest_within(limit: Duration, max_states: usize) -> Result<usize> {
     Ok(largest)
 }
 
-/// Every case, then the largest task within a minute.
+/// Every case (one past the minute is printed as 60 in the unit `s_time_limit_reached`), then the
+/// largest task within a minute.
 pub fn run(runs: usize) -> Result<Vec<Figure>> {
     let mut figures = Vec::new();
+    let limit = Duration::from_secs(60);
     for case in &CASES {
-        let (seconds, _) = time_case(case, runs, Duration::from_secs(60))?;
-        figures.push(Figure::new(case.name(), seconds, "s"));
+        // A case past the limit is printed as the limit, in a unit that says so.
+        match time_case(case, runs, limit) {
+            Ok((seconds, _)) => figures.push(Figure::new(case.name(), seconds, "s")),
+            Err(e) if is_time_limit(&e) => {
+                figures.push(Figure::new(
+                    case.name(),
+                    limit.as_secs_f64(),
+                    "s_time_limit_reached",
+                ));
+            }
+            Err(e) => return Err(e),
+        }
     }
     figures.push(Figure::new(
         "inference largest_task_within_60s",

@@ -54,6 +54,9 @@ pub enum Error {
     /// The runner's setup of a cell failed.
     #[error(transparent)]
     Runner(#[from] robobo_runner::Error),
+    /// Inferring a reward machine ran out of its time limit.
+    #[error(transparent)]
+    Inference(reward_inference::Error),
     /// The benchmark's own inputs do not fit (e.g. a preset without the cell it measures).
     #[error("{0}")]
     Invalid(String),
