@@ -39,8 +39,9 @@ use serde::Serialize;
 use super::office::{self, OfficeTask, PROPOSITIONS};
 use super::reward_machines::{self, COLOURS, CurvePoint, GAMMA, curve_chart, draw_median_band};
 use crate::error::{ReproError, table_head};
+use crate::outputs::{Outputs, thread_pool};
 use robobo_report::{PlotArea, draw_legend, quantile_sorted, render_png};
-use robobo_runner::files::{csv_bytes, write_atomic};
+use robobo_runner::files::write_atomic;
 
 /// `robobo-lab repro jirp`.
 #[derive(Debug, Clone, clap::Args)]
@@ -498,10 +499,7 @@ pub fn run_study(args: &JirpArgs) -> Result<JirpReport, ReproError> {
         .iter()
         .flat_map(|&l| (0..args.seeds).map(move |s| (l, s)))
         .collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.max(1))
-        .build()
-        .map_err(|e| ReproError::Options(format!("thread pool: {e}")))?;
+    let pool = thread_pool(args.jobs)?;
     let runs: Vec<JirpRun> = pool.install(|| {
         // One task per run: runs differ in length by 100x (JIRP's inferences), and rayon's default
         // pieces would leave a thread idle beside a piece of slow ones.
@@ -515,7 +513,6 @@ pub fn run_study(args: &JirpArgs) -> Result<JirpReport, ReproError> {
     let mut run_rows = Vec::new();
     let mut hypothesis_rows = Vec::new();
     let mut summaries = Vec::new();
-    let mut files = Vec::new();
     for learner in Learner::ALL {
         let of: Vec<&JirpRun> = runs.iter().filter(|r| r.learner == learner).collect();
         let exported: Vec<Vec<(usize, f64)>> = of
@@ -617,14 +614,7 @@ pub fn run_study(args: &JirpArgs) -> Result<JirpReport, ReproError> {
         });
     }
 
-    let out = &args.out;
-    let mut write = |name: &str, bytes: &[u8]| -> Result<(), ReproError> {
-        let path = out.join(name);
-        write_atomic(&path, bytes)?;
-        files.push(path);
-        Ok(())
-    };
-    let csv_error = |e: csv::Error| ReproError::Options(format!("csv: {e}"));
+    let mut out = Outputs::new(&args.out);
     let curve_rows: Vec<CurveRow> = summaries
         .iter()
         .flat_map(|s| {
@@ -637,13 +627,12 @@ pub fn run_study(args: &JirpArgs) -> Result<JirpReport, ReproError> {
             })
         })
         .collect();
-    write("curves.csv", &csv_bytes(&curve_rows).map_err(csv_error)?)?;
-    write("runs.csv", &csv_bytes(&run_rows).map_err(csv_error)?)?;
-    write("hypotheses.csv", &csv_bytes(&hypothesis_rows).map_err(csv_error)?)?;
-    write("jirp.md", markdown(&summaries, args, &optimal).as_bytes())?;
-    let plot = out.join("jirp.png");
-    plot_curves(&plot, &summaries, &args.task)?;
-    files.push(plot);
+    out.csv("curves.csv", &curve_rows)?;
+    out.csv("runs.csv", &run_rows)?;
+    out.csv("hypotheses.csv", &hypothesis_rows)?;
+    out.write("jirp.md", markdown(&summaries, args, &optimal).as_bytes())?;
+    plot_curves(&out.add("jirp.png"), &summaries, &args.task)?;
+    let files = out.into_files();
     Ok(JirpReport { summaries, files })
 }
 
@@ -818,6 +807,59 @@ mod tests {
         // machine does, so its returns are the environment's.
         let ql = run_one(Learner::Ql, &truth, 3, &args(5_000), optimal.greedy_steps).unwrap();
         assert!(ql.episodes.iter().all(|&(_, r)| r == 0.0 || r == 1.0));
+    }
+
+    #[test]
+    fn the_study_writes_its_files_and_repeats_its_numbers() {
+        let dir = tempfile::tempdir().unwrap();
+        let args = JirpArgs {
+            seeds: 2,
+            out: dir.path().join("a"),
+            ..args(3_000)
+        };
+        let report = run_study(&args).unwrap();
+        let names: Vec<String> = report
+            .files
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            ["curves.csv", "runs.csv", "hypotheses.csv", "jirp.md", "jirp.png"]
+        );
+        assert!(report.files.iter().all(|p| p.is_file()));
+        assert!(
+            args.out.join("machines/seed0.ron").is_file() && args.out.join("machines/seed1.ron").is_file()
+        );
+        let runs = std::fs::read_to_string(args.out.join("runs.csv")).unwrap();
+        assert_eq!(runs.lines().count(), 1 + 3 * 2, "{runs}");
+        assert_eq!(
+            report.summaries.iter().map(|s| s.runs).collect::<Vec<_>>(),
+            [2, 2, 2]
+        );
+        // The same seeds give the same curves and machines, on one thread or two.
+        let again = JirpArgs {
+            jobs: 2,
+            out: dir.path().join("b"),
+            ..args.clone()
+        };
+        run_study(&again).unwrap();
+        for name in ["curves.csv", "hypotheses.csv", "machines/seed1.ron"] {
+            let read = |d: &Path| {
+                let text = std::fs::read_to_string(d.join(name)).unwrap();
+                // hypotheses.csv ends each row with the seconds an inference took.
+                text.lines()
+                    .map(|l| {
+                        if name == "hypotheses.csv" {
+                            l.rsplit_once(',').unwrap().0.to_string()
+                        } else {
+                            l.to_string()
+                        }
+                    })
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(read(&args.out), read(&again.out), "{name}");
+        }
     }
 
     #[test]

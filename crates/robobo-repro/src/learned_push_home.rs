@@ -47,13 +47,13 @@ use rand_chacha::ChaCha8Rng;
 use reward_fsm::{Machine, SignalType};
 use reward_inference::{Episode, Grounding, InferenceOptions, Inferred, Step};
 use robobo_compose::{Kind, Scenarios, ShapedTask};
-use robobo_runner::files::{csv_bytes, write_atomic};
 use robobo_runner::{
     CodeVersion, GridOptions, Preset, RunResult, Shard, collect_results, load_trained, run_dir,
 };
 use serde::Serialize;
 
 use crate::error::{ReproError, table_head};
+use crate::outputs::Outputs;
 use crate::stats::{TestResult, f_test, mean, welch_t};
 
 /// The labels: each a boolean expression over the simulator's signals, exactly one of RF3's guards
@@ -576,18 +576,11 @@ pub fn run_study(args: &LearnedPushHomeArgs, code: &CodeVersion) -> Result<Study
         &rf3,
     )?;
     let learned_path = args.out.join(LEARNED_FILE);
-    let mut files = Vec::new();
-    let mut plots = Vec::new();
-    let mut write = |name: &str, bytes: &[u8]| -> Result<(), ReproError> {
-        let path = args.out.join(name);
-        write_atomic(&path, bytes)?;
-        files.push(path);
-        Ok(())
-    };
-    write(LEARNED_FILE, grounded.as_bytes())?;
-    write("learned_labels.ron", inferred.to_ron().as_bytes())?;
-    write("episodes.csv", &csv(&episode_rows(&recordings, &episodes))?)?;
-    write("contingency.csv", contingency_csv(&contingency).as_bytes())?;
+    let mut out = Outputs::new(&args.out);
+    out.write(LEARNED_FILE, grounded.as_bytes())?;
+    out.write("learned_labels.ron", inferred.to_ron().as_bytes())?;
+    out.csv("episodes.csv", &episode_rows(&recordings, &episodes))?;
+    out.write("contingency.csv", contingency_csv(&contingency).as_bytes())?;
 
     // The comparison.
     let comparison = if args.skip_training {
@@ -626,11 +619,9 @@ pub fn run_study(args: &LearnedPushHomeArgs, code: &CodeVersion) -> Result<Study
             &collect_results(std::slice::from_ref(&compare_out))?,
         )?;
         let comparison = compare(&outcome.results, &learned_label, &rf3_label)?;
-        write("finals.csv", &csv(&final_rows(&comparison))?)?;
-        write("tests.csv", &csv(&test_rows(&comparison))?)?;
-        let png = args.out.join("finals.png");
-        plot_finals(&png, &comparison)?;
-        plots.push(png);
+        out.csv("finals.csv", &final_rows(&comparison))?;
+        out.csv("tests.csv", &test_rows(&comparison))?;
+        plot_finals(&out.add("finals.png"), &comparison)?;
         Some(comparison)
     };
     let mut study = Study {
@@ -645,9 +636,8 @@ pub fn run_study(args: &LearnedPushHomeArgs, code: &CodeVersion) -> Result<Study
         comparison,
         files: Vec::new(),
     };
-    write("learned_push_home.md", markdown(&study).as_bytes())?;
-    files.extend(plots);
-    study.files = files;
+    out.write("learned_push_home.md", markdown(&study).as_bytes())?;
+    study.files = out.into_files();
     Ok(study)
 }
 
@@ -702,10 +692,6 @@ fn plot_finals(path: &Path, c: &Comparison) -> Result<(), ReproError> {
         }
         Ok(())
     })?)
-}
-
-fn csv<T: Serialize>(rows: &[T]) -> Result<Vec<u8>, ReproError> {
-    csv_bytes(rows).map_err(|e| ReproError::Options(format!("CSV: {e}")))
 }
 
 /// A row of `episodes.csv`: one recorded episode.

@@ -36,6 +36,7 @@ mod grasp_mdp;
 pub mod jirp;
 pub mod learned_push_home;
 pub mod office;
+mod outputs;
 pub mod reward_machines;
 pub mod robustness;
 pub mod seed000;

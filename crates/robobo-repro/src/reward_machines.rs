@@ -21,9 +21,9 @@ use serde::Serialize;
 
 use super::office::{self, OfficeTask};
 use crate::error::{ReproError, table_head};
+use crate::outputs::{Outputs, thread_pool};
 use robobo_bench::{Figure, median};
 use robobo_report::{FONT_FAMILY as FAMILY, PlotArea, draw_legend, quantile_sorted, render_png};
-use robobo_runner::files::{csv_bytes, write_atomic};
 
 /// The reference's discount, for learning and for the shaping potentials (`--gamma`, `--rs_gamma`).
 pub const GAMMA: f64 = 0.9;
@@ -468,10 +468,7 @@ pub fn run_study(args: &RewardMachinesArgs) -> Result<Report, ReproError> {
                 .flat_map(move |&m| (0..args.seeds).map(move |seed| (s, m, seed)))
         })
         .collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.max(1))
-        .build()
-        .map_err(|e| ReproError::Options(format!("thread pool: {e}")))?;
+    let pool = thread_pool(args.jobs)?;
     let runs: Vec<RunOutcome> = pool.install(|| {
         jobs.par_iter()
             .map(|&(s, m, seed)| run_one(s, m, seed, args.steps))
@@ -507,19 +504,8 @@ pub fn run_study(args: &RewardMachinesArgs) -> Result<Report, ReproError> {
         }
     }
 
-    let out = &args.out;
-    let mut files = Vec::new();
-    let mut write = |name: &str, bytes: &[u8]| -> Result<(), ReproError> {
-        let path = out.join(name);
-        write_atomic(&path, bytes)?;
-        files.push(path);
-        Ok(())
-    };
-    let csv_error = |e: csv::Error| ReproError::Options(format!("csv: {e}"));
-    write(
-        "curves.csv",
-        &csv_bytes(&curve_rows(&comparisons)).map_err(csv_error)?,
-    )?;
+    let mut out = Outputs::new(&args.out);
+    out.csv("curves.csv", &curve_rows(&comparisons))?;
     let run_rows: Vec<RunRow> = runs
         .iter()
         .map(|r| RunRow {
@@ -532,15 +518,14 @@ pub fn run_study(args: &RewardMachinesArgs) -> Result<Report, ReproError> {
             seconds: r.seconds,
         })
         .collect();
-    write("runs.csv", &csv_bytes(&run_rows).map_err(csv_error)?)?;
-    write("optimal.csv", &csv_bytes(&optimal_rows).map_err(csv_error)?)?;
-    write(
+    out.csv("runs.csv", &run_rows)?;
+    out.csv("optimal.csv", &optimal_rows)?;
+    out.write(
         "reward_machines.md",
         markdown(&comparisons, &optimal_rows, args).as_bytes(),
     )?;
-    let plot = out.join("reward_machines.png");
-    plot_curves(&plot, &comparisons)?;
-    files.push(plot);
+    plot_curves(&out.add("reward_machines.png"), &comparisons)?;
+    let files = out.into_files();
     Ok(Report {
         comparisons,
         figures,
