@@ -11,7 +11,9 @@
 //!   current hypothesis machine, which starts as one state paying 0 and never ending. An episode whose
 //!   rewards or end the hypothesis does not explain is a counterexample; the machine is inferred again
 //!   from all the counterexamples so far ([`reward_inference::infer`]: the fewest states consistent
-//!   with them), and the Q-table starts over on the new product (the paper's JIRP without transfer).
+//!   with them, staying put when no label holds), and a new Q-table is made for the new product: a
+//!   state that is the same reward function as a state of the old hypothesis keeps its Q-values, every
+//!   other starts at q-init (`--transfer false`: all start over).
 //! - `crm`: CRM on the true machine, the ceiling.
 //! - `ql`: Q-learning on the cell alone, paid by the environment: what learning without a machine
 //!   does on a task whose reward depends on the history.
