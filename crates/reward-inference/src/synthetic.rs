@@ -66,6 +66,16 @@ pub struct SyntheticMachine {
 }
 
 impl SyntheticMachine {
+    /// A machine of `table` over the labels `a`, `b`, ... (`labels` of them).
+    fn lettered(table: Vec<Vec<Entry>>, labels: usize) -> SyntheticMachine {
+        SyntheticMachine {
+            labels: (0..labels)
+                .map(|i| ((b'a' + i as u8) as char).to_string())
+                .collect(),
+            table,
+        }
+    }
+
     /// The number of states (not necessarily minimal: see [`Self::minimal_states`]).
     pub fn states(&self) -> usize {
         self.table.len()
@@ -96,12 +106,7 @@ impl SyntheticMachine {
                     .collect()
             })
             .collect();
-        SyntheticMachine {
-            labels: (0..labels)
-                .map(|i| ((b'a' + i as u8) as char).to_string())
-                .collect(),
-            table,
-        }
+        SyntheticMachine::lettered(table, labels)
     }
 
     /// A sequence task as in the office world: state p advances when its own label (one of the first
@@ -134,12 +139,7 @@ impl SyntheticMachine {
                     .collect()
             })
             .collect();
-        SyntheticMachine {
-            labels: (0..labels)
-                .map(|i| ((b'a' + i as u8) as char).to_string())
-                .collect(),
-            table,
-        }
+        SyntheticMachine::lettered(table, labels)
     }
 
     /// Grid-world walks: no label on half of the steps, one label on the others (the last label half

@@ -616,7 +616,7 @@ pub fn run_study(args: &JirpArgs) -> Result<JirpReport, ReproError> {
         });
     }
 
-    let mut out = Outputs::new(&args.out);
+    let mut out = Outputs::new(&args.out)?;
     let curve_rows: Vec<CurveRow> = summaries
         .iter()
         .flat_map(|s| {

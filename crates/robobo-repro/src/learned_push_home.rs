@@ -576,7 +576,7 @@ pub fn run_study(args: &LearnedPushHomeArgs, code: &CodeVersion) -> Result<Study
         &rf3,
     )?;
     let learned_path = args.out.join(LEARNED_FILE);
-    let mut out = Outputs::new(&args.out);
+    let mut out = Outputs::new(&args.out)?;
     out.write(LEARNED_FILE, grounded.as_bytes())?;
     out.write("learned_labels.ron", inferred.to_ron().as_bytes())?;
     out.csv("episodes.csv", &episode_rows(&recordings, &episodes))?;
@@ -903,20 +903,12 @@ pub fn markdown(study: &Study) -> String {
             cmp.t.statistic,
             cmp.t.df1,
             cmp.t.p_value,
-            if cmp.t.significant(CONFIDENCE) {
-                "significant"
-            } else {
-                "not significant"
-            },
+            cmp.t.verdict(CONFIDENCE),
             cmp.f.statistic,
             cmp.f.df1,
             cmp.f.df2,
             cmp.f.p_value,
-            if cmp.f.significant(CONFIDENCE) {
-                "significant"
-            } else {
-                "not significant"
-            },
+            cmp.f.verdict(CONFIDENCE),
         );
     }
     md

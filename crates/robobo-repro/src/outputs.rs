@@ -1,12 +1,12 @@
 //! What every study does with its results: files written atomically into its output directory, listed
-//! in the order written, and one run per thread in a pool of the size asked for.
+//! in the order written, and one run per thread in a pool of the size asked for. Errors are the
+//! runner's (a file, a CSV table, the pool), which [`crate::ReproError`] wraps.
 
 use std::path::{Path, PathBuf};
 
 use robobo_runner::files::{csv_bytes, write_atomic};
+use robobo_runner::{Error, Result};
 use serde::Serialize;
-
-use crate::error::ReproError;
 
 /// The files of one study, written into one directory.
 #[derive(Debug)]
@@ -16,12 +16,13 @@ pub(crate) struct Outputs {
 }
 
 impl Outputs {
-    /// Files into `dir` (which must exist).
-    pub(crate) fn new(dir: &Path) -> Outputs {
-        Outputs {
+    /// Files into `dir`, created when missing.
+    pub(crate) fn new(dir: &Path) -> Result<Outputs> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        Ok(Outputs {
             dir: dir.to_path_buf(),
             files: Vec::new(),
-        }
+        })
     }
 
     /// Where a file called `name` goes (for a writer of its own, such as a plot), listed as written.
@@ -32,7 +33,7 @@ impl Outputs {
     }
 
     /// Writes `bytes` as `name`.
-    pub(crate) fn write(&mut self, name: &str, bytes: &[u8]) -> Result<(), ReproError> {
+    pub(crate) fn write(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
         let path = self.dir.join(name);
         write_atomic(&path, bytes)?;
         self.files.push(path);
@@ -40,9 +41,8 @@ impl Outputs {
     }
 
     /// Writes `rows` as the CSV `name`, one column per field.
-    pub(crate) fn csv<T: Serialize>(&mut self, name: &str, rows: &[T]) -> Result<(), ReproError> {
-        let bytes = csv_bytes(rows).map_err(|e| ReproError::Options(format!("{name}: csv: {e}")))?;
-        self.write(name, &bytes)
+    pub(crate) fn csv<T: Serialize>(&mut self, name: &str, rows: &[T]) -> Result<()> {
+        self.write(name, &csv_bytes(rows)?)
     }
 
     /// The files written, in order.
@@ -52,9 +52,9 @@ impl Outputs {
 }
 
 /// A pool of `jobs` threads (at least 1), one run each.
-pub(crate) fn thread_pool(jobs: usize) -> Result<rayon::ThreadPool, ReproError> {
+pub(crate) fn thread_pool(jobs: usize) -> Result<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
         .build()
-        .map_err(|e| ReproError::Options(format!("cannot start {jobs} threads: {e}")))
+        .map_err(|e| Error::Invalid(format!("cannot start {jobs} threads: {e}")))
 }

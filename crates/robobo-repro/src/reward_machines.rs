@@ -504,7 +504,7 @@ pub fn run_study(args: &RewardMachinesArgs) -> Result<Report, ReproError> {
         }
     }
 
-    let mut out = Outputs::new(&args.out);
+    let mut out = Outputs::new(&args.out)?;
     out.csv("curves.csv", &curve_rows(&comparisons))?;
     let run_rows: Vec<RunRow> = runs
         .iter()

@@ -8,12 +8,12 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::outputs::{Outputs, thread_pool};
 use plotters::prelude::*;
 use rayon::prelude::*;
 use reward_fsm::Machine;
 use robobo_compose::{Kind, Scenarios, ShapedTask};
 use robobo_report::{FONT_FAMILY, PlotArea, bootstrap_mean_ci, render_png};
-use robobo_runner::files::{csv_bytes, write_atomic};
 use robobo_runner::{
     self as grid, CodeVersion, EVAL_SEED_BASE, Error, GridOptions, Preset, Result, Shard, load_trained,
     run_dir,
@@ -357,10 +357,7 @@ pub fn run_study(args: &RobustnessArgs, code: &CodeVersion) -> Result<Robustness
         perturbations.len(),
         seeds.len()
     );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.max(1))
-        .build()
-        .map_err(|e| bad(format!("cannot start {} threads: {e}", args.jobs)))?;
+    let pool = thread_pool(args.jobs)?;
     let per_run = pool.install(|| {
         runs.par_iter()
             .map(|(variant, dir)| evaluate_run(dir, variant, &seeds, &perturbations))
@@ -510,23 +507,14 @@ pub fn headline(summary: &[SummaryRow]) -> Vec<Headline> {
 }
 
 fn write_files(out: &Path, args: &RobustnessArgs, report: &RobustnessReport) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let mut files = Vec::new();
-    let mut write = |name: &str, bytes: Vec<u8>| -> Result<()> {
-        let path = out.join(name);
-        write_atomic(&path, &bytes)?;
-        files.push(path);
-        Ok(())
-    };
-    write("robustness.csv", csv_bytes(&report.rows)?)?;
-    write("robustness_summary.csv", csv_bytes(&report.summary)?)?;
+    let mut files = Outputs::new(out)?;
+    files.csv("robustness.csv", &report.rows)?;
+    files.csv("robustness_summary.csv", &report.summary)?;
     let md = markdown(args, report);
-    write("robustness.md", md.clone().into_bytes())?;
-    write("robustness.html", html(&md).into_bytes())?;
-    let plot = out.join("robustness.png");
-    plot_robustness(&plot, &report.summary)?;
-    files.push(plot);
-    Ok(files)
+    files.write("robustness.md", md.as_bytes())?;
+    files.write("robustness.html", html(&md).as_bytes())?;
+    plot_robustness(&files.add("robustness.png"), &report.summary)?;
+    Ok(files.into_files())
 }
 
 /// The study's Markdown: the headline per cell, then every perturbation's means and intervals.

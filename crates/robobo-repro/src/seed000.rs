@@ -32,7 +32,7 @@ use super::complexity;
 use super::stats;
 use super::{GraspMdp, play};
 use crate::error::{ReproError, table_head};
-use robobo_runner::files::write_atomic;
+use crate::outputs::Outputs;
 
 /// One reward design: a machine file and the computation time its reward costs per step.
 #[derive(Debug, Clone, PartialEq)]
@@ -397,11 +397,6 @@ fn fixed(value: f64, digits: usize) -> String {
 }
 
 /// `rows` as the text of a CSV file, through the csv crate ([`robobo_report::csv_bytes`]).
-fn csv_text<T: serde::Serialize>(rows: &[T]) -> Result<String, ReproError> {
-    let bytes = robobo_report::csv_bytes(rows).map_err(|e| ReproError::Options(format!("CSV: {e}")))?;
-    String::from_utf8(bytes).map_err(|e| ReproError::Options(format!("CSV: {e}")))
-}
-
 /// A row of `trials.csv`: one trial of one design.
 #[derive(serde::Serialize)]
 struct TrialRow<'a> {
@@ -574,30 +569,16 @@ fn write_outputs(
     report: &Seed000Report,
     options: &Seed000Options,
 ) -> Result<Vec<PathBuf>, ReproError> {
-    std::fs::create_dir_all(out).map_err(|cause| ReproError::Io {
-        path: out.to_path_buf(),
-        cause,
-    })?;
-    let mut files = Vec::new();
-    let mut write = |name: &str, text: String| -> Result<(), ReproError> {
-        let path = out.join(name);
-        write_atomic(&path, text.as_bytes())?;
-        files.push(path);
-        Ok(())
-    };
-    write("trials.csv", csv_text(&trial_rows(report))?)?;
-    write("summary.csv", csv_text(&design_rows(report))?)?;
-    write("tests.csv", csv_text(&test_rows(report))?)?;
-    write("sweep.csv", csv_text(&sweep_rows(report))?)?;
-    write("complexity.csv", csv_text(&complexity_rows(report))?)?;
-    write("seed000.md", markdown(report, options))?;
-    let pickup = out.join("pickup_times.png");
-    plot_pickup_times(&pickup, &report.trials, &options.designs)?;
-    files.push(pickup);
-    let complexity_png = out.join("complexity.png");
-    plot_complexity(&complexity_png, &report.complexity)?;
-    files.push(complexity_png);
-    Ok(files)
+    let mut files = Outputs::new(out)?;
+    files.csv("trials.csv", &trial_rows(report))?;
+    files.csv("summary.csv", &design_rows(report))?;
+    files.csv("tests.csv", &test_rows(report))?;
+    files.csv("sweep.csv", &sweep_rows(report))?;
+    files.csv("complexity.csv", &complexity_rows(report))?;
+    files.write("seed000.md", markdown(report, options).as_bytes())?;
+    plot_pickup_times(&files.add("pickup_times.png"), &report.trials, &options.designs)?;
+    plot_complexity(&files.add("complexity.png"), &report.complexity)?;
+    Ok(files.into_files())
 }
 
 /// The Markdown report: the tables and the seed's figures beside them.

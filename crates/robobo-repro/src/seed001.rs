@@ -18,9 +18,9 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
+use crate::outputs::Outputs;
 use robobo_compose::{Kind, Scenarios};
 use robobo_report::{FONT_FAMILY, PlotArea, draw_legend, render_png};
-use robobo_runner::files::write_atomic;
 use robobo_runner::{
     self as grid, CodeVersion, GridOptions, Preset, RunResult, Shard, read_episodes, run_dir,
 };
@@ -404,15 +404,7 @@ struct SummaryCsvRow<'a> {
 }
 
 fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec<PathBuf>> {
-    let out = &options.out;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let mut files = Vec::new();
-    let mut write = |name: &str, bytes: Vec<u8>| -> Result<()> {
-        let path = out.join(name);
-        write_atomic(&path, &bytes)?;
-        files.push(path);
-        Ok(())
-    };
+    let mut files = Outputs::new(&options.out)?;
     // Both tables through the csv crate from row structs, so a header always names its columns.
     let mut episodes = Vec::new();
     for run in &report.runs {
@@ -432,7 +424,7 @@ fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec
             });
         }
     }
-    write("episodes.csv", robobo_runner::files::csv_bytes(&episodes)?)?;
+    files.csv("episodes.csv", &episodes)?;
     let summary: Vec<SummaryCsvRow> = report
         .cells
         .iter()
@@ -449,12 +441,10 @@ fn write_outputs(options: &Seed001Options, report: &Seed001Report) -> Result<Vec
             greedy_success: c.greedy_success,
         })
         .collect();
-    write("summary.csv", robobo_runner::files::csv_bytes(&summary)?)?;
-    write("seed001.md", markdown(options, report).into_bytes())?;
-    let plot = out.join("accuracy.png");
-    plot_accuracy(&plot, options, report)?;
-    files.push(plot);
-    Ok(files)
+    files.csv("summary.csv", &summary)?;
+    files.write("seed001.md", markdown(options, report).as_bytes())?;
+    plot_accuracy(&files.add("accuracy.png"), options, report)?;
+    Ok(files.into_files())
 }
 
 /// The Markdown table, beside the seed's figures.

@@ -33,6 +33,15 @@ impl TestResult {
     pub fn significant(&self, confidence: f64) -> bool {
         self.p_value < 1.0 - confidence
     }
+
+    /// `"significant"` or `"not significant"` at `confidence`, for a report's sentence.
+    pub fn verdict(&self, confidence: f64) -> &'static str {
+        if self.significant(confidence) {
+            "significant"
+        } else {
+            "not significant"
+        }
+    }
 }
 
 /// Welch's two-sided t test of equal means.
